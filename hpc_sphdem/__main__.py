@@ -1,0 +1,3 @@
+from hpc_sphdem.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,164 @@
+"""Scene configuration: defaults, YAML loading, ``--set`` overrides, validation and hashing.
+
+    resolved = resolve_scene(raw_dict)   # fills defaults, validates, raises ConfigError
+    scene_hash(resolved)                 # stable digest of the resolved parameters
+
+A scene YAML names its ``scene`` and may set any of the common sections below plus the scene's
+own ``params``; every key is checked before any compute.
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+
+import yaml
+
+from hpc_sphdem.config.schema import B, ConfigError, F, I, S, Section, Spec  # noqa: F401
+
+COMMON = {
+    "fluid": Section({
+        "rho0": F(1000.0, 0.0, lo_open=True, doc="reference density [kg/m^3]"),
+        "nu": F(1.0e-6, 0.0, lo_open=True, doc="kinematic viscosity [m^2/s]"),
+    }),
+    "resolution": Section({
+        "n": I(None, 4, 2000, nullable=True,
+               doc="particles across the scene's reference length (see the scene's doc)"),
+        "dp": F(None, 0.0, lo_open=True, nullable=True, doc="particle spacing [m]; overrides n"),
+    }),
+    "sph": Section({
+        "h_factor": F(1.7, 1.0, 2.5, doc="h / dp"),
+        "c0_factor": F(10.0, 1.0, 1000.0, doc="c0 / maximum expected speed"),
+        "c0": F(None, 0.0, lo_open=True, nullable=True, doc="sound speed [m/s]; overrides c0_factor"),
+        "cfl": F(0.2, 0.0, 1.0, lo_open=True),
+        "density_diffusion": B(True),
+        "delta": F(0.1, 0.0, 1.0),
+        "sps": B(False, doc="sub-particle-scale turbulence stress"),
+        "viscosity_normalisation": B(True, doc="scale the laminar term to be exact on the lattice"),
+        "shifting": B(False),
+        "shifting_A": F(2.0, 0.0, 10.0),
+    }),
+    "time": Section({
+        "t_end": F(None, 0.0, lo_open=True, nullable=True, doc="end time [s]; null: scene default"),
+        "max_steps": I(None, 1, nullable=True),
+        "dt": F(None, 0.0, lo_open=True, nullable=True, doc="fixed time step (default: adaptive)"),
+    }),
+    "output": Section({
+        "snapshots": I(10, 0, 100000, doc="number of evenly spaced snapshots over t_end"),
+        "timeseries_every": I(10, 1, 10**9, doc="steps between timeseries rows"),
+        "checkpoint_every_s": F(600.0, 1.0, doc="wall seconds between checkpoints"),
+        "progress_every_s": F(5.0, 0.0),
+        "xdmf": B(True),
+    }),
+    "backend": Section({
+        "arch": S("cpu", ("cpu", "cuda")),
+        "threads": I(0, 0, 4096, doc="numba threads per rank (0: all)"),
+        "device": I(None, 0, 64, nullable=True),
+        "precision": S("float64", ("float64", "float32")),
+        "rebalance_every": I(100, 0, 10**9),
+    }),
+    "guards": Section({
+        "density_warn": F(0.01, 0.0, lo_open=True),
+        "density_stop": F(0.1, 0.0, lo_open=True, doc="stop when max |rho/rho0 - 1| exceeds this"),
+        "dt_floor": F(1e-12, 0.0, lo_open=True),
+        "ke_growth": F(1e6, 1.0, doc="stop when kinetic energy grows by this factor over 100 steps"),
+    }),
+}
+
+
+def scene_registry():
+    from hpc_sphdem.scenes import SCENES
+
+    return SCENES
+
+
+def deep_merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in (over or {}).items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def resolve_scene(raw) -> dict:
+    """Fill defaults and validate; returns the resolved scene dict or raises ConfigError."""
+    if not isinstance(raw, dict):
+        raise ConfigError(f"scene file: must be a mapping at the top level, got {type(raw).__name__}")
+    scenes = scene_registry()
+    name = raw.get("scene")
+    if not isinstance(name, str) or name not in scenes:
+        raise ConfigError(f"scene: must be one of {', '.join(sorted(scenes))}, got {name!r}")
+    mod = scenes[name]
+    fields = {"scene": S(name, tuple(scenes))}
+    fields.update(COMMON)
+    fields["params"] = mod.PARAMS
+    fields["meta"] = Section({}, open_keys=True)
+    top = Section(fields)
+    merged = deep_merge(getattr(mod, "DEFAULTS", {}), raw)
+    resolved = top.resolve("", merged)
+    if hasattr(mod, "check"):
+        mod.check(resolved)
+    return resolved
+
+
+def parse_override(text: str):
+    """'a.b.c=value' -> (['a','b','c'], value parsed as YAML)."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text}: expected key.sub=value")
+    key, val = text.split("=", 1)
+    path = [p for p in key.strip().split(".") if p]
+    if not path:
+        raise ConfigError(f"--set {text}: empty key")
+    try:
+        value = yaml.safe_load(val)
+    except yaml.YAMLError:
+        value = val
+    return path, value
+
+
+def apply_overrides(raw: dict, overrides) -> dict:
+    raw = copy.deepcopy(raw)
+    for text in overrides or []:
+        path, value = parse_override(text)
+        node = raw
+        for p in path[:-1]:
+            if not isinstance(node.get(p), dict):
+                node[p] = {}
+            node = node[p]
+        node[path[-1]] = value
+    return raw
+
+
+def load_yaml(path) -> dict:
+    try:
+        with open(path) as fh:
+            data = yaml.safe_load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except yaml.YAMLError as e:
+        msg = str(e).replace("\n", " ")
+        raise ConfigError(f"{path}: not valid YAML ({msg})") from None
+    return data if data is not None else {}
+
+
+def load_scene_file(path, overrides=()) -> dict:
+    raw = load_yaml(path)
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: must be a mapping at the top level")
+    return resolve_scene(apply_overrides(raw, overrides))
+
+
+def physics_part(resolved: dict) -> dict:
+    """The keys that change the numbers a run produces (output and backend excluded)."""
+    return {k: v for k, v in resolved.items() if k not in ("output", "backend", "meta")}
+
+
+def scene_hash(resolved: dict, n: int = 12) -> str:
+    blob = json.dumps(physics_part(resolved), sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:n]
+
+
+def dump_yaml(resolved: dict) -> str:
+    return yaml.safe_dump(resolved, sort_keys=False, default_flow_style=None)

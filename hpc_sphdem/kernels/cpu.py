@@ -1,0 +1,319 @@
+"""CPU kernels: thin prange loops around the shared formulas of hpc_sphdem.sph.formulas.
+
+Gather, not scatter (DESIGN.md): each particle sums over its neighbours and writes only itself,
+so the loops need no atomics. All arrays are in cell-sorted order (see neighbours.py); a particle
+whose ``own`` flag is 0 is a halo copy and is only read.
+
+Active terms arrive as bits of ``flags`` so a scene that leaves a term off skips it in the loop.
+"""
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from hpc_sphdem.sph import formulas as fm
+
+_inline = dict(cache=True, inline="always")
+w_kernel = njit(**_inline)(fm.wendland_w)
+f_kernel = njit(**_inline)(fm.wendland_f)
+tait_pressure = njit(**_inline)(fm.tait_pressure)
+tait_density = njit(**_inline)(fm.tait_density)
+pressure_term = njit(**_inline)(fm.pressure_term)
+laminar_term = njit(**_inline)(fm.laminar_term)
+diffusion_term = njit(**_inline)(fm.diffusion_term)
+wendland_f_q = njit(**_inline)(fm.wendland_f_q)
+sps_stress = njit(**_inline)(fm.sps_stress)
+
+FLUID = 0
+WALL = 1
+GRAIN = 2
+
+# flag bits
+DENSITY_DIFFUSION = 1
+SPS = 2
+SHIFTING = 4
+HYDROSTATIC_DIFFUSION = 8  # subtract the hydrostatic density difference in the delta-SPH term
+
+# params layout (float64 array)
+P_H, P_NU, P_ETA2, P_RHO0, P_C0, P_DELTA, P_GX, P_GY, P_BCOEFF, P_GAMMA, P_CS_DP2, P_CI_DP2 = range(12)
+N_PARAMS = 12
+
+
+@njit(cache=True)
+def cell_sort(x, y, x0, y0, inv_cs, ncx, ncy, cell, start, perm):
+    """Counting sort of particles by cell (row-major, x fastest); fills cell, start, perm."""
+    n = x.shape[0]
+    ncell = ncx * ncy
+    for c in range(ncell + 1):
+        start[c] = 0
+    for i in range(n):
+        cx = int((x[i] - x0) * inv_cs)
+        cy = int((y[i] - y0) * inv_cs)
+        cx = min(max(cx, 0), ncx - 1)
+        cy = min(max(cy, 0), ncy - 1)
+        c = cy * ncx + cx
+        cell[i] = c
+        start[c + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    fill = start[:ncell].copy()
+    for i in range(n):
+        c = cell[i]
+        perm[fill[c]] = i
+        fill[c] += 1
+
+
+@njit(cache=True, parallel=True)
+def extrapolate_solids(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, cell, start, ncx, ncy,
+                       params, p_out, vex_out, vey_out):
+    """Adami, Hu & Adams (2012) wall/solid values from the surrounding fluid.
+
+    p_s = [sum_f p_f W + (g - a_s) . sum_f rho_f (x_s - x_f) W] / sum_f W, and the no-slip
+    velocity 2 v_s - v~ with v~ the Shepard average of the fluid velocity. Fluid rows keep p, v.
+    """
+    h = params[P_H]
+    gx = params[P_GX]
+    gy = params[P_GY]
+    support2 = 4.0 * h * h
+    n = x.shape[0]
+    for i in prange(n):
+        if kind[i] == FLUID or own[i] == 0:
+            p_out[i] = p[i]
+            vex_out[i] = vx[i]
+            vey_out[i] = vy[i]
+            continue
+        sw = 0.0
+        sp = 0.0
+        srx = 0.0
+        sry = 0.0
+        svx = 0.0
+        svy = 0.0
+        c = cell[i]
+        cx = c % ncx
+        cy = c // ncx
+        kx0 = max(cx - 1, 0)
+        kx1 = min(cx + 1, ncx - 1)
+        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            row = ky * ncx
+            for j in range(start[row + kx0], start[row + kx1 + 1]):
+                if kind[j] != FLUID:
+                    continue
+                dx = x[i] - x[j]
+                dy = y[i] - y[j]
+                r2 = dx * dx + dy * dy
+                if r2 >= support2:
+                    continue
+                wij = w_kernel(math.sqrt(r2), h)
+                sw += wij
+                sp += p[j] * wij
+                srx += rho[j] * dx * wij
+                sry += rho[j] * dy * wij
+                svx += vx[j] * wij
+                svy += vy[j] * wij
+        if sw > 0.0:
+            p_out[i] = (sp + (gx - acc_x[i]) * srx + (gy - acc_y[i]) * sry) / sw
+            vex_out[i] = 2.0 * vx[i] - svx / sw
+            vey_out[i] = 2.0 * vy[i] - svy / sw
+        else:
+            p_out[i] = 0.0
+            vex_out[i] = vx[i]
+            vey_out[i] = vy[i]
+
+
+@njit(cache=True, parallel=True)
+def velocity_gradient_sps(x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, ncy, params,
+                          txx, txy, tyy):
+    """SPS stress of each owned fluid particle from its SPH velocity gradient."""
+    h = params[P_H]
+    support2 = 4.0 * h * h
+    n = x.shape[0]
+    for i in prange(n):
+        txx[i] = 0.0
+        txy[i] = 0.0
+        tyy[i] = 0.0
+        if kind[i] != FLUID or own[i] == 0:
+            continue
+        dudx = 0.0
+        dudy = 0.0
+        dvdx = 0.0
+        dvdy = 0.0
+        c = cell[i]
+        cx = c % ncx
+        cy = c // ncx
+        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            for kx in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                cc = ky * ncx + kx
+                for j in range(start[cc], start[cc + 1]):
+                    if j == i:
+                        continue
+                    dx = x[i] - x[j]
+                    dy = y[i] - y[j]
+                    r2 = dx * dx + dy * dy
+                    if r2 >= support2:
+                        continue
+                    f = f_kernel(math.sqrt(r2), h)
+                    vol = mass[j] / rho[j]
+                    # grad v_i ~ sum_j V_j (v_j - v_i) (x) grad_i W_ij
+                    du = vx[j] - vx[i]
+                    dv = vy[j] - vy[i]
+                    dudx += vol * du * f * dx
+                    dudy += vol * du * f * dy
+                    dvdx += vol * dv * f * dx
+                    dvdy += vol * dv * f * dy
+        sxx = dudx
+        syy = dvdy
+        sxy = 0.5 * (dudy + dvdx)
+        a, b, d = sps_stress(sxx, sxy, syy, rho[i], params[P_CS_DP2], params[P_CI_DP2])
+        txx[i] = a
+        txy[i] = b
+        tyy[i] = d
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def fluid_rates(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, start, ncx, ncy,
+                params, flags, txx, txy, tyy,
+                ax, ay, drho, gcx, gcy, vsig):
+    """Momentum and continuity rates of owned particles.
+
+    Fluid rows get accelerations (without gravity) and density rates. Solid rows (walls, grain
+    particles) get the accelerations the fluid exerts on them (multiply by their mass for the
+    force); solids do not interact with each other here (that is DEM's job).
+    vsig is max_j |h v_ij . x_ij / (r^2 + eta^2)| for the sound/viscous dt limit; gc is the
+    concentration gradient for particle shifting. vol = mass / rho (precomputed: one division
+    less per pair). Cells are row-major with x fastest, so the three cells of a neighbour row are one
+    contiguous range of the sorted arrays.
+    """
+    h = params[P_H]
+    inv_h = 1.0 / h
+    fk = -5.0 * fm.ALPHA_2D / (h * h * h * h)
+    nu = params[P_NU]
+    eta2 = params[P_ETA2]
+    c0 = params[P_C0]
+    delta_h_c0 = params[P_DELTA] * h * c0
+    gx = params[P_GX]
+    gy = params[P_GY]
+    inv_c02 = 1.0 / (c0 * c0)
+    use_diff = (flags & DENSITY_DIFFUSION) != 0
+    use_hydro = (flags & HYDROSTATIC_DIFFUSION) != 0
+    use_sps = (flags & SPS) != 0
+    use_shift = (flags & SHIFTING) != 0
+    support2 = 4.0 * h * h
+    n = x.shape[0]
+    for i in prange(n):
+        if own[i] == 0:
+            ax[i] = 0.0
+            ay[i] = 0.0
+            drho[i] = 0.0
+            vsig[i] = 0.0
+            continue
+        axi = 0.0
+        ayi = 0.0
+        dri = 0.0
+        gxi = 0.0
+        gyi = 0.0
+        vs = 0.0
+        fluid_i = kind[i] == FLUID
+        xi = x[i]
+        yi = y[i]
+        rhoi = rho[i]
+        inv_rhoi = 1.0 / rhoi
+        pi = p[i]
+        # solids see the fluid with their no-slip (extrapolated) velocity
+        vxi = vx[i] if fluid_i else vex[i]
+        vyi = vy[i] if fluid_i else vey[i]
+        c = cell[i]
+        cx = c % ncx
+        cy = c // ncx
+        kx0 = max(cx - 1, 0)
+        kx1 = min(cx + 1, ncx - 1)
+        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            row = ky * ncx
+            for j in range(start[row + kx0], start[row + kx1 + 1]):
+                dx = xi - x[j]
+                dy = yi - y[j]
+                r2 = dx * dx + dy * dy
+                if r2 >= support2 or j == i:
+                    continue
+                fluid_j = kind[j] == FLUID
+                if not fluid_i and not fluid_j:
+                    continue
+                r = math.sqrt(r2)
+                f = wendland_f_q(r * inv_h, fk)
+                inv_r2e = 1.0 / (r2 + eta2)
+                ratio = r2 * inv_r2e
+                mj = mass[j]
+                rhoj = rho[j]
+                volj = vol[j]
+                pt = pressure_term(volj, pi, p[j], inv_rhoi, f)
+                if fluid_j:
+                    uvx = vxi - vx[j]
+                    uvy = vyi - vy[j]
+                else:
+                    uvx = vxi - vex[j]
+                    uvy = vyi - vey[j]
+                lt = laminar_term(mj, nu, rhoi, rhoj, f, ratio)
+                axi += pt * dx + lt * uvx
+                ayi += pt * dy + lt * uvy
+                if use_sps and fluid_i and fluid_j:
+                    ri2 = inv_rhoi * inv_rhoi
+                    rj2 = 1.0 / (rhoj * rhoj)
+                    sxx = txx[i] * ri2 + txx[j] * rj2
+                    sxy = txy[i] * ri2 + txy[j] * rj2
+                    syy = tyy[i] * ri2 + tyy[j] * rj2
+                    axi += mj * (sxx * dx + sxy * dy) * f
+                    ayi += mj * (sxy * dx + syy * dy) * f
+                if fluid_i:
+                    # continuity with the solid's own (not the mirrored) velocity
+                    cvx = vx[i] - vx[j]
+                    cvy = vy[i] - vy[j]
+                    dri += mj * (cvx * dx + cvy * dy) * f
+                    if use_diff and fluid_j:
+                        drr = rhoi - rhoj
+                        if use_hydro:
+                            drr -= (gx * dx + gy * dy) * rhoi * inv_c02
+                        dri += diffusion_term(volj, drr, f, ratio, delta_h_c0)
+                    if use_shift:
+                        gxi += volj * f * dx
+                        gyi += volj * f * dy
+                s_ = abs(h * (uvx * dx + uvy * dy) * inv_r2e)
+                if s_ > vs:
+                    vs = s_
+        ax[i] = axi
+        ay[i] = ayi
+        drho[i] = dri
+        gcx[i] = gxi
+        gcy[i] = gyi
+        vsig[i] = vs
+
+
+@njit(cache=True)
+def body_sums(body, kind, own, fx, fy, x, y, cx, cy, nbody, body_kind, out):
+    """Per-body sums of force and torque about (cx, cy): out[b] = (Fx, Fy, T).
+
+    Serial on purpose: it is O(N_solid) and avoids a race between threads on one body.
+    """
+    for b in range(nbody):
+        out[b, 0] = 0.0
+        out[b, 1] = 0.0
+        out[b, 2] = 0.0
+    for i in range(body.shape[0]):
+        if own[i] == 0 or kind[i] != body_kind:
+            continue
+        b = body[i]
+        out[b, 0] += fx[i]
+        out[b, 1] += fy[i]
+        out[b, 2] += (x[i] - cx[b]) * fy[i] - (y[i] - cy[b]) * fx[i]
+
+
+@njit(cache=True)
+def max_abs(a):
+    m = 0.0
+    for i in range(a.shape[0]):
+        v = abs(a[i])
+        if v > m:
+            m = v
+    return m
+
+
+def empty_params():
+    return np.zeros(N_PARAMS)

@@ -1,0 +1,97 @@
+"""What a scene builder returns, and the lattice/wall helpers every scene shares."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from hpc_sphdem.config import ConfigError
+from hpc_sphdem.particles import FLUID, WALL
+
+
+@dataclass
+class Wall:
+    name: str
+    velocity: tuple  # prescribed (vx, vy)
+    point: tuple  # a point on the wall surface (for DEM planes and diagnostics)
+    normal: tuple  # unit normal pointing into the fluid
+    length: float  # wall length used for the shear stress
+
+
+@dataclass
+class Scene:
+    name: str
+    dp: float
+    box: tuple  # (x0, x1, y0, y1) of everything, walls included; x-period is x1 - x0 if periodic
+    periodic_x: bool
+    particles: dict  # name -> array, global set, see particles.FIELDS
+    walls: list
+    body_force: tuple = (0.0, 0.0)
+    v_max: float = 1.0  # largest expected speed, sets c0
+    hydrostatic: bool = False  # gravity across a closed column: correct the delta-SPH term
+    grains: Any = None
+    contact_range: float = 0.0
+    t_end: float = 1.0
+    analytic: Callable | None = None  # (t, y) -> u_x for the flows that have one
+    info: dict = field(default_factory=dict)  # derived numbers recorded in the output
+
+
+def spacing(cfg, reference_length, default_n):
+    res = cfg["resolution"]
+    if res["dp"] is not None:
+        return float(res["dp"])
+    n = res["n"] if res["n"] is not None else default_n
+    return reference_length / n
+
+
+def wall_layers(cfg):
+    """Enough layers of wall particles to fill one kernel support."""
+    return int(math.ceil(2.0 * cfg["sph"]["h_factor"] - 1e-9))
+
+
+def lattice(x0, x1, y0, y1, dp):
+    """Cell-centred square lattice covering [x0, x1) x [y0, y1)."""
+    nx = int(round((x1 - x0) / dp))
+    ny = int(round((y1 - y0) / dp))
+    if nx < 1 or ny < 1:
+        return np.zeros(0), np.zeros(0)
+    xs = x0 + (np.arange(nx) + 0.5) * dp
+    ys = y0 + (np.arange(ny) + 0.5) * dp
+    X, Y = np.meshgrid(xs, ys)
+    return X.ravel(), Y.ravel()
+
+
+def fluid_block(x, y, dp, rho0, rho=None):
+    n = len(x)
+    return {"x": x, "y": y, "vx": np.zeros(n), "vy": np.zeros(n),
+            "rho": np.full(n, rho0) if rho is None else rho,
+            "mass": (np.full(n, rho0) if rho is None else rho) * dp * dp,
+            "vol": np.full(n, dp * dp), "kind": np.full(n, FLUID, np.int8),
+            "body": np.full(n, -1, np.int32)}
+
+
+def wall_block(x, y, dp, rho0, wall_id, velocity):
+    n = len(x)
+    return {"x": x, "y": y, "vx": np.full(n, float(velocity[0])), "vy": np.full(n, float(velocity[1])),
+            "rho": np.full(n, rho0), "mass": np.zeros(n), "vol": np.full(n, dp * dp),
+            "kind": np.full(n, WALL, np.int8), "body": np.full(n, wall_id, np.int32)}
+
+
+def channel_walls(cfg, lx, gap, dp, rho0, v_bottom=(0.0, 0.0), v_top=(0.0, 0.0)):
+    """Bottom (id 0) and top (id 1) walls of a channel 0 <= y <= gap, periodic in x."""
+    nl = wall_layers(cfg)
+    xb, yb = lattice(0.0, lx, -nl * dp, 0.0, dp)
+    xt, yt = lattice(0.0, lx, gap, gap + nl * dp, dp)
+    walls = [Wall("bottom", tuple(v_bottom), (0.0, 0.0), (0.0, 1.0), lx),
+             Wall("top", tuple(v_top), (0.0, gap), (0.0, -1.0), lx)]
+    blocks = [wall_block(xb, yb, dp, rho0, 0, v_bottom), wall_block(xt, yt, dp, rho0, 1, v_top)]
+    return walls, blocks, nl
+
+
+def require_cells(cfg, key, length, dp, minimum):
+    n = length / dp
+    if n < minimum - 1e-9:
+        raise ConfigError(f"{key}: the resolution gives {n:.3g} particles across it; need >= {minimum} "
+                          f"(raise resolution.n or lower resolution.dp)")

@@ -1,0 +1,60 @@
+"""A closed tank completely filled with water at rest under gravity (no free surface).
+
+Reference length: the height H (``resolution.n`` particles across it, default 40). The fluid
+starts from the hydrostatic density; the run must keep it at rest (spurious speed < 1e-3 sqrt(gH))
+and the bottom pressure at rho0 g H.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hpc_sphdem.config.schema import F, Section
+from hpc_sphdem.scenes.base import (Scene, Wall, fluid_block, lattice, require_cells, spacing,
+                                    wall_block, wall_layers)
+
+
+class hydrostatic:
+    # At h = 1.7 dp an inviscid column develops an instability next to the side walls after
+    # ~0.5 s (v_max 2e-2 sqrt(gH) at t = 1 s for dp = H/30, insensitive to nu, CFL and shifting);
+    # at h = 2 dp it stays below 1e-4 sqrt(gH). See the fluid-core issue note.
+    DEFAULTS = {"sph": {"h_factor": 2.0}}
+    PARAMS = Section({
+        "H": F(1.0, 0.0, lo_open=True, doc="tank height [m]"),
+        "W": F(1.0, 0.0, lo_open=True, doc="tank width [m]"),
+        "g": F(9.81, 0.0, lo_open=True, doc="gravity [m/s^2]"),
+        "t_default": F(1.0, 0.0, lo_open=True),
+    })
+
+    @staticmethod
+    def build(cfg):
+        prm = cfg["params"]
+        H, W, g = prm["H"], prm["W"], prm["g"]
+        dp = spacing(cfg, H, 40)
+        require_cells(cfg, "params.H", H, dp, 8)
+        require_cells(cfg, "params.W", W, dp, 8)
+        W = round(W / dp) * dp
+        H = round(H / dp) * dp
+        rho0 = cfg["fluid"]["rho0"]
+        vmax = math.sqrt(g * H)
+        c0 = cfg["sph"]["c0"] or cfg["sph"]["c0_factor"] * vmax
+        B = c0 * c0 * rho0 / 7.0
+        nl = wall_layers(cfg)
+        xf, yf = lattice(0.0, W, 0.0, H, dp)
+        rho = rho0 * (1.0 + rho0 * g * (H - yf) / B) ** (1.0 / 7.0)
+        fluid = fluid_block(xf, yf, dp, rho0, rho)
+        xs, ys = lattice(-nl * dp, W + nl * dp, -nl * dp, H + nl * dp, dp)
+        outside = (xs < 0) | (xs > W) | (ys < 0) | (ys > H)
+        xs, ys = xs[outside], ys[outside]
+        # one wall id per side so the diagnostics can read the bottom force
+        wid = np.where(ys < 0, 0, np.where(ys > H, 1, np.where(xs < 0, 2, 3)))
+        blocks = [wall_block(xs[wid == i], ys[wid == i], dp, rho0, i, (0.0, 0.0)) for i in range(4)]
+        walls = [Wall("bottom", (0.0, 0.0), (0.0, 0.0), (0.0, 1.0), W),
+                 Wall("top", (0.0, 0.0), (0.0, H), (0.0, -1.0), W),
+                 Wall("left", (0.0, 0.0), (0.0, 0.0), (1.0, 0.0), H),
+                 Wall("right", (0.0, 0.0), (W, 0.0), (-1.0, 0.0), H)]
+        t_end = cfg["time"]["t_end"] or prm["t_default"]
+        return Scene("hydrostatic", dp, (-nl * dp, W + nl * dp, -nl * dp, H + nl * dp), False,
+                     [fluid] + blocks, walls, (0.0, -g), vmax, hydrostatic=True, t_end=t_end,
+                     info={"H": H, "W": W, "g": g, "dp": dp, "p_bottom": rho0 * g * H})

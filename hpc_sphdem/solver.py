@@ -1,0 +1,342 @@
+"""One rank's share of a WCSPH(-DEM) run: halo → cell lists → rates → symplectic update.
+
+The solver owns the particles of its slab; grains (if any) are replicated on every rank and
+advanced identically from forces summed with one Allreduce per evaluation (DESIGN.md).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from mpi4py import MPI
+
+from hpc_sphdem.particles import FLUID, GRAIN, WALL, ParticleSet
+from hpc_sphdem.parallel.slabs import SlabDomain
+
+
+def lattice_laplacian_norm(h_factor):
+    """Factor that makes the laminar term exact for a quadratic field on the initial lattice.
+
+    The Lo & Shao / Morris operator underestimates the Laplacian on a square lattice: by 2 % at
+    h = 1.7 dp (1.3 % from the eta^2 = 0.01 h^2 regulariser, the rest from the lattice sum),
+    which shows up as a 1.3 % too-fast Poiseuille flow at dp = L/40. We divide it out once.
+    """
+    from hpc_sphdem.sph.formulas import wendland_f
+
+    h = float(h_factor)
+    n = int(math.ceil(2 * h)) + 1
+    idx = np.arange(-n, n + 1, dtype=float)
+    X, Y = np.meshgrid(idx, idx)
+    x, y = X.ravel(), Y.ravel()
+    r2 = x * x + y * y
+    keep = (r2 > 0) & (r2 < 4 * h * h)
+    y, r2 = y[keep], r2[keep]
+    f = np.array([wendland_f(math.sqrt(v), h) for v in r2])
+    eta2 = 0.01 * h * h
+    lap = np.sum(2.0 * f * r2 / (r2 + eta2) * (0.0 - y * y))  # discrete Laplacian of y^2 at 0
+    return 2.0 / lap
+
+
+class Physics:
+    """Everything the kernels need, derived once from the resolved config and the scene."""
+
+    def __init__(self, cfg, scene):
+        sph = cfg["sph"]
+        self.dp = scene.dp
+        self.h = sph["h_factor"] * scene.dp
+        self.rho0 = cfg["fluid"]["rho0"]
+        self.nu = cfg["fluid"]["nu"]
+        self.gamma = 7.0
+        self.c0 = sph["c0"] if sph["c0"] is not None else sph["c0_factor"] * scene.v_max
+        self.bcoeff = self.c0 ** 2 * self.rho0 / self.gamma
+        self.cfl = sph["cfl"]
+        self.delta = sph["delta"] if sph["density_diffusion"] else 0.0
+        self.g = np.asarray(scene.body_force, dtype=float)
+        self.eta2 = 0.01 * self.h * self.h
+        self.shifting = sph["shifting"]
+        self.shifting_A = sph["shifting_A"]
+        self.sps = sph["sps"]
+        self.dt_fixed = cfg["time"]["dt"]
+        self.hydrostatic = bool(scene.hydrostatic)
+        self.visc_norm = lattice_laplacian_norm(sph["h_factor"]) if sph["viscosity_normalisation"] else 1.0
+
+    def params(self, k):
+        p = k.empty_params()
+        p[k.P_H] = self.h
+        p[k.P_NU] = self.nu * self.visc_norm
+        p[k.P_ETA2] = self.eta2
+        p[k.P_RHO0] = self.rho0
+        p[k.P_C0] = self.c0
+        p[k.P_DELTA] = self.delta
+        p[k.P_GX], p[k.P_GY] = self.g
+        p[k.P_BCOEFF] = self.bcoeff
+        p[k.P_GAMMA] = self.gamma
+        p[k.P_CS_DP2] = (0.12 * self.dp) ** 2
+        p[k.P_CI_DP2] = 0.0066 * self.dp ** 2
+        return p
+
+    def flags(self, k):
+        f = 0
+        if self.delta > 0:
+            f |= k.DENSITY_DIFFUSION
+            if self.hydrostatic:
+                f |= k.HYDROSTATIC_DIFFUSION
+        if self.sps:
+            f |= k.SPS
+        if self.shifting:
+            f |= k.SHIFTING
+        return f
+
+
+class Rates:
+    """Result of one evaluation, in owned-particle order."""
+
+    __slots__ = ("ax", "ay", "drho", "gcx", "gcy", "vsig", "wall_force", "fmax")
+
+
+class Solver:
+    def __init__(self, cfg, scene, arch, timers=None):
+        self.cfg = cfg
+        self.scene = scene
+        self.arch = arch
+        self.k = arch.kernels
+        self.comm = arch.comm
+        self.phys = Physics(cfg, scene)
+        self.params = self.phys.params(self.k)
+        self.flags = self.phys.flags(self.k)
+        self.timers = timers if timers is not None else {}
+        x0, x1, _, _ = scene.box
+        self.halo_width = 2.0 * self.phys.h + scene.contact_range
+        self.domain = SlabDomain(self.comm, x0, x1, scene.periodic_x, self.halo_width)
+        self.n_walls = len(scene.walls)
+        self.wall_vel = np.array([w.velocity for w in scene.walls], dtype=float).reshape(-1, 2)
+        self.grains = scene.grains  # None for a pure-fluid scene: no grain code runs at all
+        self.t = 0.0
+        self.step = 0
+        self.dt = 0.0
+        self.rates = None
+        self.half_rates = None
+
+    # -- set-up -----------------------------------------------------------------------------
+    def distribute(self, particles: ParticleSet):
+        """Keep the particles of this rank's slab (every rank built the same global set)."""
+        x = self.domain.wrap(particles.x.copy())
+        lo, hi = self.domain.lo, self.domain.hi
+        last = self.domain.rank == self.domain.size - 1
+        mine = (x >= lo) & ((x < hi) | (last & (x <= hi)))
+        self.p = ParticleSet({k: v[mine] for k, v in particles.a.items()})
+        self.p.a["x"] = self.domain.wrap(self.p.x.copy())
+
+    # -- one evaluation ---------------------------------------------------------------------
+    def evaluate(self, t):
+        k = self.k
+        a = self.p.a
+        n = len(self.p)
+        halo = self.domain.make_halo(a["x"])
+        x = halo.combine(a["x"], shift=True)
+        y = halo.combine(a["y"])
+        vx = halo.combine(a["vx"])
+        vy = halo.combine(a["vy"])
+        rho = halo.combine(a["rho"])
+        kind = halo.combine(a["kind"])
+        mass = halo.combine(a["mass"])
+        vol = halo.combine(a["vol"])
+        body = halo.combine(a["body"])
+        own = np.zeros(halo.n_total, dtype=np.int8)
+        own[:n] = 1
+        acc_sx, acc_sy = self.solid_accelerations(halo, kind, body, x, y)
+
+        # cell lists: cells of one kernel support over the combined (owned + halo) box
+        cs = 2.0 * self.phys.h
+        x0 = x.min() - 1e-9 * cs if len(x) else 0.0
+        y0 = y.min() - 1e-9 * cs if len(y) else 0.0
+        ncx = max(1, int((x.max() - x0) / cs) + 1) if len(x) else 1
+        ncy = max(1, int((y.max() - y0) / cs) + 1) if len(y) else 1
+        nt = halo.n_total
+        cell = np.empty(nt, np.int64)
+        start = np.empty(ncx * ncy + 1, np.int64)
+        perm = np.empty(nt, np.int64)
+        k.cell_sort(x, y, x0, y0, 1.0 / cs, ncx, ncy, cell, start, perm)
+        S = {nm: arr[perm] for nm, arr in (("x", x), ("y", y), ("vx", vx), ("vy", vy),
+                                           ("rho", rho), ("kind", kind), ("mass", mass),
+                                           ("vol", vol), ("own", own), ("cell", cell),
+                                           ("ax_s", acc_sx), ("ay_s", acc_sy))}
+        ph = self.phys
+        fluid_s = S["kind"] == FLUID
+        p_s = np.where(fluid_s, ph.bcoeff * ((S["rho"] / ph.rho0) ** ph.gamma - 1.0), 0.0)
+        pe = np.empty(nt)
+        vex = np.empty(nt)
+        vey = np.empty(nt)
+        solid_any = not fluid_s.all()
+        if solid_any:
+            k.extrapolate_solids(S["x"], S["y"], S["vx"], S["vy"], S["rho"], p_s, S["kind"], S["own"],
+                                 S["ax_s"], S["ay_s"], S["cell"], start, ncx, ncy, self.params,
+                                 pe, vex, vey)
+            # halo solids need the values their owners computed
+            for arr in (pe, vex, vey):
+                comb = np.empty(nt)
+                comb[perm] = arr
+                halo.refresh(comb)
+                arr[:] = comb[perm]
+            solid_s = ~fluid_s
+            rho_solid = ph.rho0 * np.maximum(1.0 + pe[solid_s] / ph.bcoeff, 1e-3) ** (1.0 / ph.gamma)
+            S["rho"][solid_s] = rho_solid
+            S["mass"][solid_s] = rho_solid * S["vol"][solid_s]
+        else:
+            pe[:] = p_s
+            vex[:] = S["vx"]
+            vey[:] = S["vy"]
+        txx = np.zeros(1)
+        txy = txx
+        tyy = txx
+        if ph.sps:
+            txx, txy, tyy = np.empty(nt), np.empty(nt), np.empty(nt)
+            k.velocity_gradient_sps(S["x"], S["y"], S["vx"], S["vy"], S["rho"], S["mass"], S["kind"],
+                                    S["own"], S["cell"], start, ncx, ncy, self.params, txx, txy, tyy)
+            for arr in (txx, txy, tyy):
+                comb = np.empty(nt)
+                comb[perm] = arr
+                halo.refresh(comb)
+                arr[:] = comb[perm]
+        ax = np.empty(nt)
+        ay = np.empty(nt)
+        drho = np.empty(nt)
+        gcx = np.zeros(nt)
+        gcy = np.zeros(nt)
+        vsig = np.empty(nt)
+        vol_s = S["mass"] / S["rho"]
+        k.fluid_rates(S["x"], S["y"], S["vx"], S["vy"], vex, vey, S["rho"], pe, S["mass"], vol_s, S["kind"],
+                      S["own"], S["cell"], start, ncx, ncy, self.params, self.flags, txx, txy, tyy,
+                      ax, ay, drho, gcx, gcy, vsig)
+        # back to owned order: sorted row s holds combined row perm[s]
+        owned_rows = perm < n
+        inv = perm[owned_rows]
+        r = Rates()
+        r.ax = np.empty(n)
+        r.ay = np.empty(n)
+        r.drho = np.empty(n)
+        r.gcx = np.empty(n)
+        r.gcy = np.empty(n)
+        r.vsig = np.empty(n)
+        for dst, src in ((r.ax, ax), (r.ay, ay), (r.drho, drho), (r.gcx, gcx), (r.gcy, gcy),
+                         (r.vsig, vsig)):
+            dst[inv] = src[owned_rows]
+        # solids: force = SPH mass x acceleration exerted by the fluid
+        solid_mass = np.zeros(n)
+        solid_mass[inv] = np.where(S["kind"][owned_rows] != FLUID, S["mass"][owned_rows], 0.0)
+        self.solid_fx = solid_mass * r.ax
+        self.solid_fy = solid_mass * r.ay
+        self.p_solid = np.zeros(n)
+        self.p_solid[inv] = pe[owned_rows]
+        # wall forces (fluid on wall), one row per wall: (Fx, Fy)
+        wf = np.zeros((max(self.n_walls, 1), 2))
+        walls = a["kind"] == WALL
+        if self.n_walls:
+            np.add.at(wf[:, 0], a["body"][walls], self.solid_fx[walls])
+            np.add.at(wf[:, 1], a["body"][walls], self.solid_fy[walls])
+        r.wall_force = wf
+        fluid = a["kind"] == FLUID
+        axg = r.ax[fluid] + ph.g[0]
+        ayg = r.ay[fluid] + ph.g[1]
+        r.fmax = float(np.sqrt(axg * axg + ayg * ayg).max()) if fluid.any() else 0.0
+        self.rates = r
+        return r
+
+    def solid_accelerations(self, halo, kind, body, x, y):
+        """Acceleration of each solid particle, for the Adami pressure extrapolation."""
+        nt = halo.n_total
+        ax = np.zeros(nt)
+        ay = np.zeros(nt)
+        if self.grains is not None:
+            self.grains.particle_accelerations(kind, body, x, y, ax, ay)
+        return ax, ay
+
+    # -- reductions -------------------------------------------------------------------------
+    def allreduce_min(self, v):
+        return self.comm.allreduce(v, op=MPI.MIN) if self.comm.Get_size() > 1 else v
+
+    def allreduce_max(self, v):
+        return self.comm.allreduce(v, op=MPI.MAX) if self.comm.Get_size() > 1 else v
+
+    def allreduce_sum(self, arr):
+        arr = np.ascontiguousarray(arr, dtype=float)
+        if self.comm.Get_size() > 1:
+            self.comm.Allreduce(MPI.IN_PLACE, arr, op=MPI.SUM)
+        return arr
+
+    # -- time step --------------------------------------------------------------------------
+    def compute_dt(self, r: Rates):
+        ph = self.phys
+        if ph.dt_fixed is not None:
+            return ph.dt_fixed
+        fmax = self.allreduce_max(r.fmax)
+        vs = self.allreduce_max(float(r.vsig.max()) if len(r.vsig) else 0.0)
+        dt_f = math.sqrt(ph.h / fmax) if fmax > 0 else math.inf
+        dt_cv = ph.h / (ph.c0 + vs)
+        dt_nu = 0.125 * ph.h * ph.h / ph.nu if ph.nu > 0 else math.inf
+        dt = ph.cfl * min(dt_f, dt_cv, dt_nu)
+        if self.grains is not None:
+            dt = min(dt, self.grains.dt_limit())
+        return dt
+
+    # -- symplectic step --------------------------------------------------------------------
+    def advance(self):
+        """One symplectic (position-Verlet) step, EQUATIONS.md 'Time stepping'."""
+        a = self.p.a
+        if self.rates is None:
+            self.evaluate(self.t)
+            if self.grains is not None:
+                self.grains.absorb(self, self.rates)
+        r0 = self.rates
+        dt = self.compute_dt(r0)
+        self.dt = dt
+        fluid = a["kind"] == FLUID
+        walls = a["kind"] == WALL
+        g = self.phys.g
+        x_n, y_n = a["x"].copy(), a["y"].copy()
+        vx_n, vy_n = a["vx"].copy(), a["vy"].copy()
+        rho_n = a["rho"].copy()
+        # half step
+        hd = 0.5 * dt
+        a["rho"][fluid] = rho_n[fluid] + hd * r0.drho[fluid]
+        a["x"] += hd * vx_n * (fluid | walls)
+        a["y"] += hd * vy_n * (fluid | walls)
+        a["vx"][fluid] = vx_n[fluid] + hd * (r0.ax[fluid] + g[0])
+        a["vy"][fluid] = vy_n[fluid] + hd * (r0.ay[fluid] + g[1])
+        if self.grains is not None:
+            self.grains.half_step(self, hd)
+        self.domain.wrap(a["x"])
+        r = self.evaluate(self.t + hd)
+        self.half_rates = r
+        if self.grains is not None:
+            self.grains.absorb(self, r)
+        # full step
+        rho_half = a["rho"]
+        eps = -(r.drho / np.where(rho_half != 0, rho_half, 1.0)) * dt
+        a["rho"][fluid] = (rho_n * (2.0 - eps) / (2.0 + eps))[fluid]
+        a["vx"][fluid] = vx_n[fluid] + dt * (r.ax[fluid] + g[0])
+        a["vy"][fluid] = vy_n[fluid] + dt * (r.ay[fluid] + g[1])
+        a["x"][fluid] += hd * a["vx"][fluid]
+        a["y"][fluid] += hd * a["vy"][fluid]
+        a["x"][walls] = x_n[walls] + dt * vx_n[walls]
+        a["y"][walls] = y_n[walls] + dt * vy_n[walls]
+        if self.phys.shifting:
+            speed = np.hypot(a["vx"], a["vy"])
+            coef = -self.phys.shifting_A * self.phys.h * speed * dt * fluid
+            a["x"] += coef * r.gcx
+            a["y"] += coef * r.gcy
+        if self.grains is not None:
+            self.grains.full_step(self, dt)
+        self.t += dt
+        self.step += 1
+        self.rates = None
+        fields = self.domain.migrate(self.p.a)
+        self.p.replace(fields)
+        rb = self.cfg["backend"]["rebalance_every"]
+        if rb and self.step % rb == 0 and self.domain.size > 1:
+            if self.domain.rebalance(self.p.x):
+                self.p.replace(self.domain.migrate(self.p.a))
+        return dt
+
+    def last_rates(self):
+        return self.rates

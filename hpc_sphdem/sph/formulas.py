@@ -1,0 +1,85 @@
+"""SPH formulas as plain Python functions.
+
+They use only scalars and the math module so that the very same source compiles for the CPU
+(numba.njit, see hpc_sphdem.kernels.cpu) and for the GPU (numba.cuda.jit(device=True), see
+hpc_sphdem.kernels.cuda). Signs follow shared/EQUATIONS.md: x_ij = x_i - x_j and
+grad_i W_ij = F(r) x_ij with F < 0.
+"""
+import math
+
+ALPHA_2D = 7.0 / (4.0 * math.pi)
+
+
+def wendland_w(r, h):
+    """Wendland C2 kernel in 2-D, alpha_D = 7 / (4 pi h^2), support 2h."""
+    q = r / h
+    if q >= 2.0:
+        return 0.0
+    t = 1.0 - 0.5 * q
+    return ALPHA_2D / (h * h) * t * t * t * t * (2.0 * q + 1.0)
+
+
+def wendland_f(r, h):
+    """F(r) with grad_i W_ij = F(r) x_ij; F = -5 alpha_D (1 - q/2)^3 / h^2 <= 0."""
+    q = r / h
+    if q >= 2.0:
+        return 0.0
+    t = 1.0 - 0.5 * q
+    return -5.0 * ALPHA_2D / (h * h) * t * t * t / (h * h)
+
+
+def tait_pressure(rho, rho0, b_coeff, gamma):
+    """Tait equation of state p = B [(rho/rho0)^gamma - 1], B = c0^2 rho0 / gamma."""
+    return b_coeff * ((rho / rho0) ** gamma - 1.0)
+
+
+def tait_density(p, rho0, b_coeff, gamma):
+    """Inverse of the Tait law; clipped so that a strongly negative pressure keeps rho > 0."""
+    arg = 1.0 + p / b_coeff
+    if arg < 1e-3:
+        arg = 1e-3
+    return rho0 * arg ** (1.0 / gamma)
+
+
+def wendland_f_q(q, fk):
+    """F at q = r/h with the constant fk = -5 alpha_D / h^4 folded in (the hot-loop form)."""
+    if q >= 2.0:
+        return 0.0
+    t = 1.0 - 0.5 * q
+    return fk * t * t * t
+
+
+def pressure_term(volj, pi, pj, inv_rhoi, f):
+    """Symmetric pressure term -m_j (p_i + p_j)/(rho_i rho_j) F with V_j = m_j / rho_j; times x_ij."""
+    return -volj * (pi + pj) * inv_rhoi * f
+
+
+def laminar_term(mj, nu, rhoi, rhoj, f, ratio):
+    """Lo & Shao 4 nu m_j (x_ij . grad W)/((rho_i+rho_j)(r^2+eta^2)); ratio = r^2/(r^2+eta^2); times v_ij."""
+    return 4.0 * nu * mj * f * ratio / (rhoi + rhoj)
+
+
+def diffusion_term(volj, drho, f, ratio, delta_h_c0):
+    """delta-SPH (Molteni & Colagrossi) 2 delta h c0 V_j drho (x_ij.grad W)/(r^2+eta^2) times r^2.
+
+    drho = rho_i - rho_j (minus its hydrostatic part); the term lowers rho_i where rho_i > rho_j.
+    """
+    return 2.0 * delta_h_c0 * volj * drho * f * ratio
+
+
+def sps_strain_norm(sxx, sxy, syy):
+    """|S| = sqrt(2 S:S) of a 2-D symmetric strain-rate tensor."""
+    return math.sqrt(2.0 * (sxx * sxx + 2.0 * sxy * sxy + syy * syy))
+
+
+def sps_stress(sxx, sxy, syy, rho, cs_dp2, ci_dp2):
+    """SPS (Smagorinsky) stress tau = rho [2 nu_t S - 2/3 k I - 2/3 C_I Delta^2 |S|^2 I].
+
+    nu_t = (C_s Delta)^2 |S|, k = nu_t |S| (Dalrymple & Rogers). Returns tau_xx, tau_xy, tau_yy.
+    """
+    # formulas call no other formula: each compiles alone for the CPU and for CUDA
+    s = math.sqrt(2.0 * (sxx * sxx + 2.0 * sxy * sxy + syy * syy))
+    nut = cs_dp2 * s
+    div = sxx + syy
+    iso = (2.0 / 3.0) * (nut * div) + (2.0 / 3.0) * ci_dp2 * s * s
+    return (rho * (2.0 * nut * sxx - iso), rho * (2.0 * nut * sxy), rho * (2.0 * nut * syy - iso))
