@@ -14,7 +14,7 @@ from hpc_sphdem.particles import FLUID, GRAIN, WALL, ParticleSet
 from hpc_sphdem.parallel.slabs import SlabDomain
 
 
-def lattice_laplacian_norm(h_factor):
+def lattice_laplacian_norm(h_factor, form="central"):
     """Factor that makes the laminar term exact for a quadratic field on the initial lattice.
 
     The Lo & Shao / Morris operator underestimates the Laplacian on a square lattice: by 2 % at
@@ -33,8 +33,14 @@ def lattice_laplacian_norm(h_factor):
     y, r2 = y[keep], r2[keep]
     f = np.array([wendland_f(math.sqrt(v), h) for v in r2])
     eta2 = 0.01 * h * h
-    lap = np.sum(2.0 * f * r2 / (r2 + eta2) * (0.0 - y * y))  # discrete Laplacian of y^2 at 0
-    return 2.0 / lap
+    if form == "lo_shao":
+        lap = np.sum(2.0 * f * r2 / (r2 + eta2) * (0.0 - y * y))  # discrete Laplacian of y^2 at 0
+        return 2.0 / lap
+    # central form on u = (y^2, 0) (divergence-free, Laplacian 2): x_ij = -x_j, v_ij = (-y^2, 0)
+    x = X.ravel()[keep]
+    dot = (-y * y) * (-x)
+    op = np.sum(dot * (-x) * f / (r2 + eta2))
+    return 2.0 / op
 
 
 class Physics:
@@ -58,7 +64,11 @@ class Physics:
         self.sps = sph["sps"]
         self.dt_fixed = cfg["time"]["dt"]
         self.hydrostatic = bool(scene.hydrostatic)
-        self.visc_norm = lattice_laplacian_norm(sph["h_factor"]) if sph["viscosity_normalisation"] else 1.0
+        self.viscosity = sph["viscosity"]
+        if sph["viscosity_normalisation"]:
+            self.visc_norm = lattice_laplacian_norm(sph["h_factor"], self.viscosity)
+        else:  # the continuum constants: 1 for Lo & Shao, xi = 2 (d + 2) = 8 for the central form
+            self.visc_norm = 1.0 if self.viscosity == "lo_shao" else 8.0
 
     def params(self, k):
         p = k.empty_params()
@@ -85,6 +95,8 @@ class Physics:
             f |= k.SPS
         if self.shifting:
             f |= k.SHIFTING
+        if self.viscosity == "lo_shao":
+            f |= k.LO_SHAO
         return f
 
 
@@ -126,6 +138,7 @@ class Solver:
         mine = (x >= lo) & ((x < hi) | (last & (x <= hi)))
         self.p = ParticleSet({k: v[mine] for k, v in particles.a.items()})
         self.p.a["x"] = self.domain.wrap(self.p.x.copy())
+        self.has_fluid = bool(np.any(particles.kind == FLUID))
 
     # -- one evaluation ---------------------------------------------------------------------
     def evaluate(self, t):
@@ -144,7 +157,7 @@ class Solver:
         body = halo.combine(a["body"])
         own = np.zeros(halo.n_total, dtype=np.int8)
         own[:n] = 1
-        acc_sx, acc_sy = self.solid_accelerations(halo, kind, body, x, y)
+        acc_sx, acc_sy, omega_s = self.solid_accelerations(halo, kind, body, x, y)
 
         # cell lists: cells of one kernel support over the combined (owned + halo) box
         cs = 2.0 * self.phys.h
@@ -152,6 +165,11 @@ class Solver:
         y0 = y.min() - 1e-9 * cs if len(y) else 0.0
         ncx = max(1, int((x.max() - x0) / cs) + 1) if len(x) else 1
         ncy = max(1, int((y.max() - y0) / cs) + 1) if len(y) else 1
+        if ncx * ncy > 8 * max(len(x), 1) + 1024:
+            # a few particles spread far apart (grains with no fluid): coarser cells are enough
+            cs = max(cs, math.sqrt((x.max() - x0 + cs) * (y.max() - y0 + cs) / max(len(x), 1)))
+            ncx = max(1, int((x.max() - x0) / cs) + 1)
+            ncy = max(1, int((y.max() - y0) / cs) + 1)
         nt = halo.n_total
         cell = np.empty(nt, np.int64)
         start = np.empty(ncx * ncy + 1, np.int64)
@@ -160,7 +178,8 @@ class Solver:
         S = {nm: arr[perm] for nm, arr in (("x", x), ("y", y), ("vx", vx), ("vy", vy),
                                            ("rho", rho), ("kind", kind), ("mass", mass),
                                            ("vol", vol), ("own", own), ("cell", cell),
-                                           ("ax_s", acc_sx), ("ay_s", acc_sy))}
+                                           ("ax_s", acc_sx), ("ay_s", acc_sy),
+                                           ("omega_s", omega_s))}
         ph = self.phys
         fluid_s = S["kind"] == FLUID
         p_s = np.where(fluid_s, ph.bcoeff * ((S["rho"] / ph.rho0) ** ph.gamma - 1.0), 0.0)
@@ -170,7 +189,7 @@ class Solver:
         solid_any = not fluid_s.all()
         if solid_any:
             k.extrapolate_solids(S["x"], S["y"], S["vx"], S["vy"], S["rho"], p_s, S["kind"], S["own"],
-                                 S["ax_s"], S["ay_s"], S["cell"], start, ncx, ncy, self.params,
+                                 S["ax_s"], S["ay_s"], S["omega_s"], S["cell"], start, ncx, ncy, self.params,
                                  pe, vex, vey)
             # halo solids need the values their owners computed
             for arr in (pe, vex, vey):
@@ -235,6 +254,7 @@ class Solver:
             np.add.at(wf[:, 0], a["body"][walls], self.solid_fx[walls])
             np.add.at(wf[:, 1], a["body"][walls], self.solid_fy[walls])
         r.wall_force = wf
+        r.vsig = r.vsig if n else np.zeros(1)
         fluid = a["kind"] == FLUID
         axg = r.ax[fluid] + ph.g[0]
         ayg = r.ay[fluid] + ph.g[1]
@@ -247,9 +267,12 @@ class Solver:
         nt = halo.n_total
         ax = np.zeros(nt)
         ay = np.zeros(nt)
+        om = np.zeros(nt)
         if self.grains is not None:
             self.grains.particle_accelerations(kind, body, x, y, ax, ay)
-        return ax, ay
+            g = kind == GRAIN
+            om[g] = self.grains.omega[body[g]]
+        return ax, ay, om
 
     # -- reductions -------------------------------------------------------------------------
     def allreduce_min(self, v):
@@ -272,8 +295,8 @@ class Solver:
         fmax = self.allreduce_max(r.fmax)
         vs = self.allreduce_max(float(r.vsig.max()) if len(r.vsig) else 0.0)
         dt_f = math.sqrt(ph.h / fmax) if fmax > 0 else math.inf
-        dt_cv = ph.h / (ph.c0 + vs)
-        dt_nu = 0.125 * ph.h * ph.h / ph.nu if ph.nu > 0 else math.inf
+        dt_cv = ph.h / (ph.c0 + vs) if self.has_fluid else math.inf
+        dt_nu = 0.125 * ph.h * ph.h / ph.nu if (ph.nu > 0 and self.has_fluid) else math.inf
         dt = ph.cfl * min(dt_f, dt_cv, dt_nu)
         if self.grains is not None:
             dt = min(dt, self.grains.dt_limit())
@@ -286,7 +309,8 @@ class Solver:
         if self.rates is None:
             self.evaluate(self.t)
             if self.grains is not None:
-                self.grains.absorb(self, self.rates)
+                # predictor contact forces: spring increment over half the last step, not kept
+                self.grains.absorb(self, self.rates, commit=False, dt_hist=0.5 * self.dt)
         r0 = self.rates
         dt = self.compute_dt(r0)
         self.dt = dt
@@ -309,7 +333,7 @@ class Solver:
         r = self.evaluate(self.t + hd)
         self.half_rates = r
         if self.grains is not None:
-            self.grains.absorb(self, r)
+            self.grains.absorb(self, r, commit=True, dt_hist=dt)
         # full step
         rho_half = a["rho"]
         eps = -(r.drho / np.where(rho_half != 0, rho_half, 1.0)) * dt

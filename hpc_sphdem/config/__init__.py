@@ -34,6 +34,8 @@ COMMON = {
         "density_diffusion": B(True),
         "delta": F(0.1, 0.0, 1.0),
         "sps": B(False, doc="sub-particle-scale turbulence stress"),
+        "viscosity": S("central", ("central", "lo_shao"),
+                       doc="laminar term: central (conserves angular momentum) or Lo & Shao"),
         "viscosity_normalisation": B(True, doc="scale the laminar term to be exact on the lattice"),
         "shifting": B(False),
         "shifting_A": F(2.0, 0.0, 10.0),
@@ -56,6 +58,14 @@ COMMON = {
         "device": I(None, 0, 64, nullable=True),
         "precision": S("float64", ("float64", "float32")),
         "rebalance_every": I(100, 0, 10**9),
+    }),
+    "dem": Section({
+        "enabled": B(True),
+        "E": F(1.0e8, 0.0, lo_open=True, doc="Young's modulus [Pa] (Table I)"),
+        "poisson": F(0.2, 0.0, 0.5, hi_open=True, doc="Poisson's ratio (Table I)"),
+        "mu": F(0.45, 0.0, 10.0, doc="friction coefficient (Table I)"),
+        "e": F(0.6, 0.01, 1.0, doc="coefficient of restitution (Table I)"),
+        "v_ref": F(0.0, 0.0, doc="approach speed assumed for the DEM time-step limit [m/s]"),
     }),
     "guards": Section({
         "density_warn": F(0.01, 0.0, lo_open=True),

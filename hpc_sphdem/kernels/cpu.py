@@ -22,6 +22,7 @@ pressure_term = njit(**_inline)(fm.pressure_term)
 laminar_term = njit(**_inline)(fm.laminar_term)
 diffusion_term = njit(**_inline)(fm.diffusion_term)
 wendland_f_q = njit(**_inline)(fm.wendland_f_q)
+central_viscous_term = njit(**_inline)(fm.central_viscous_term)
 sps_stress = njit(**_inline)(fm.sps_stress)
 
 FLUID = 0
@@ -33,6 +34,7 @@ DENSITY_DIFFUSION = 1
 SPS = 2
 SHIFTING = 4
 HYDROSTATIC_DIFFUSION = 8  # subtract the hydrostatic density difference in the delta-SPH term
+LO_SHAO = 16  # Lo & Shao laminar term instead of the central (angular-momentum-conserving) one
 
 # params layout (float64 array)
 P_H, P_NU, P_ETA2, P_RHO0, P_C0, P_DELTA, P_GX, P_GY, P_BCOEFF, P_GAMMA, P_CS_DP2, P_CI_DP2 = range(12)
@@ -64,12 +66,16 @@ def cell_sort(x, y, x0, y0, inv_cs, ncx, ncy, cell, start, perm):
 
 
 @njit(cache=True, parallel=True)
-def extrapolate_solids(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, cell, start, ncx, ncy,
-                       params, p_out, vex_out, vey_out):
+def extrapolate_solids(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cell, start, ncx,
+                       ncy, params, p_out, vex_out, vey_out):
     """Adami, Hu & Adams (2012) wall/solid values from the surrounding fluid.
 
-    p_s = [sum_f p_f W + (g - a_s) . sum_f rho_f (x_s - x_f) W] / sum_f W, and the no-slip
-    velocity 2 v_s - v~ with v~ the Shepard average of the fluid velocity. Fluid rows keep p, v.
+    p_s = [sum_f p_f W + (g - a_s) . sum_f rho_f (x_s - x_f) W] / sum_f W. No-slip velocity: the
+    fluid's velocity relative to the body, mirrored through the solid particle. Adami's 2 v_s - v~
+    (v~ the Shepard average of the fluid velocity) assumes a translating wall; for a body turning
+    at omega the body velocity at the fluid's mean position differs from v_s by omega x (x~ - x_s),
+    so v_e = 2 v_s - v~ - omega x (x_s - x~). Without it a free disk in shear over-spins
+    (Omega* = 0.9 instead of 0.5). Fluid rows keep p, v.
     """
     h = params[P_H]
     gx = params[P_GX]
@@ -88,6 +94,8 @@ def extrapolate_solids(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, cell, star
         sry = 0.0
         svx = 0.0
         svy = 0.0
+        sdx = 0.0
+        sdy = 0.0
         c = cell[i]
         cx = c % ncx
         cy = c // ncx
@@ -110,10 +118,13 @@ def extrapolate_solids(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, cell, star
                 sry += rho[j] * dy * wij
                 svx += vx[j] * wij
                 svy += vy[j] * wij
+                sdx += dx * wij
+                sdy += dy * wij
         if sw > 0.0:
             p_out[i] = (sp + (gx - acc_x[i]) * srx + (gy - acc_y[i]) * sry) / sw
-            vex_out[i] = 2.0 * vx[i] - svx / sw
-            vey_out[i] = 2.0 * vy[i] - svy / sw
+            w = omega[i]
+            vex_out[i] = 2.0 * vx[i] - svx / sw + w * sdy / sw
+            vey_out[i] = 2.0 * vy[i] - svy / sw - w * sdx / sw
         else:
             p_out[i] = 0.0
             vex_out[i] = vx[i]
@@ -197,6 +208,7 @@ def fluid_rates(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, star
     use_hydro = (flags & HYDROSTATIC_DIFFUSION) != 0
     use_sps = (flags & SPS) != 0
     use_shift = (flags & SHIFTING) != 0
+    lo_shao = (flags & LO_SHAO) != 0
     support2 = 4.0 * h * h
     n = x.shape[0]
     for i in prange(n):
@@ -251,9 +263,14 @@ def fluid_rates(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, star
                 else:
                     uvx = vxi - vex[j]
                     uvy = vyi - vey[j]
-                lt = laminar_term(mj, nu, rhoi, rhoj, f, ratio)
-                axi += pt * dx + lt * uvx
-                ayi += pt * dy + lt * uvy
+                if lo_shao:
+                    lt = laminar_term(mj, nu, rhoi, rhoj, f, ratio)
+                    axi += pt * dx + lt * uvx
+                    ayi += pt * dy + lt * uvy
+                else:
+                    ct = central_viscous_term(mj, nu, rhoi, rhoj, f, inv_r2e, uvx * dx + uvy * dy)
+                    axi += (pt + ct) * dx
+                    ayi += (pt + ct) * dy
                 if use_sps and fluid_i and fluid_j:
                     ri2 = inv_rhoi * inv_rhoi
                     rj2 = 1.0 / (rhoj * rhoj)

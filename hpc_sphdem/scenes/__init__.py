@@ -1,10 +1,15 @@
 """Scene registry: name -> module/class with PARAMS (a config Section), optional DEFAULTS and
 check(cfg), and build(cfg) -> scenes.base.Scene."""
 from hpc_sphdem.scenes.channel import couette, poiseuille
+from hpc_sphdem.scenes.grain_scenes import collision, settling_disk, shear_disk, shear_ellipse
 from hpc_sphdem.scenes.hydrostatic import hydrostatic
 
 SCENES = {
     "couette": couette,
     "poiseuille": poiseuille,
     "hydrostatic": hydrostatic,
+    "collision": collision,
+    "shear_disk": shear_disk,
+    "shear_ellipse": shear_ellipse,
+    "settling_disk": settling_disk,
 }

@@ -95,3 +95,24 @@ def require_cells(cfg, key, length, dp, minimum):
     if n < minimum - 1e-9:
         raise ConfigError(f"{key}: the resolution gives {n:.3g} particles across it; need >= {minimum} "
                           f"(raise resolution.n or lower resolution.dp)")
+
+
+def planes_from_walls(walls):
+    """DEM planes [px, py, nx, ny, vx, vy] in the order of the scene's walls."""
+    return np.array([[*w.point, *w.normal, *w.velocity] for w in walls], dtype=float).reshape(-1, 6)
+
+
+def with_grains(cfg, fluid, shapes, centres, angles, rho_s, walls, period_x, x0, gravity,
+                motion=None, velocities=None, omegas=None, dp=None):
+    """Grains on the fluid lattice (origin (0, 0)); returns (GrainSet, [fluid minus grains, grains])."""
+    from hpc_sphdem.grains import build_grains, dem_params, remove_covered
+
+    dp = dp or spacing_of(fluid)
+    gs, block = build_grains(shapes, centres, angles, dp, rho_s, (0.0, 0.0), period_x, x0,
+                             planes_from_walls(walls), dem_params(cfg["dem"]), gravity, motion,
+                             velocities, omegas, rho0=cfg["fluid"]["rho0"])
+    return gs, [remove_covered(fluid, block, dp), block]
+
+
+def spacing_of(block):
+    return float(np.sqrt(block["vol"][0]))

@@ -59,6 +59,17 @@ def laminar_term(mj, nu, rhoi, rhoj, f, ratio):
     return 4.0 * nu * mj * f * ratio / (rhoi + rhoj)
 
 
+def central_viscous_term(mj, nu_xi, rhoi, rhoj, f, inv_r2e, vdotx):
+    """Angular-momentum-conserving laminar viscosity (Monaghan 2005 / Espanol & Revenga 2003).
+
+    a_i += m_j 2 xi nu (v_ij . x_ij) F / ((rho_i + rho_j)(r^2 + eta^2)) x_ij, xi = 2 (d + 2) = 8 in
+    2-D (nu_xi = xi nu). The pair force lies along x_ij, so it exerts no torque about the pair:
+    a body turning rigidly with the fluid around it feels none, which the Lo & Shao form (force
+    along v_ij) violates. Returns the factor multiplying x_ij.
+    """
+    return 2.0 * nu_xi * mj * vdotx * f * inv_r2e / (rhoi + rhoj)
+
+
 def diffusion_term(volj, drho, f, ratio, delta_h_c0):
     """delta-SPH (Molteni & Colagrossi) 2 delta h c0 V_j drho (x_ij.grad W)/(r^2+eta^2) times r^2.
 

@@ -1,0 +1,265 @@
+"""Scenes with a few grains: collision (no fluid), shear_disk / shear_ellipse (one free grain in a
+Couette cell), settling_disk (a disk settling in a closed box), periodic_box (momentum check)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hpc_sphdem.config import ConfigError
+from hpc_sphdem.config.schema import B, F, I, S, Section, Spec
+from hpc_sphdem.geometry.shapes import make_shape
+from hpc_sphdem.scenes.base import (Scene, Wall, channel_walls, fluid_block, lattice, spacing,
+                                    wall_block, wall_layers, with_grains)
+
+SHAPE = Section({
+    "type": S("disk", ("disk", "ellipse", "sunflower", "polygon")),
+    "AR": F(0.5, 0.0, 1.0, lo_open=True, doc="ellipse aspect ratio (minor/major)"),
+    "CV": F(0.84, 0.0, 1.0, lo_open=True, doc="sunflower convexity"),
+    "petals": I(13, 3, 64),
+    "vertices": Spec("list", None, nullable=True, doc="polygon vertices [[x, y], ...]"),
+})
+
+
+def shape_from(cfg_shape, R):
+    spec = {"type": cfg_shape["type"], "R": R}
+    if spec["type"] == "ellipse":
+        spec["AR"] = cfg_shape["AR"]
+    elif spec["type"] == "sunflower":
+        spec["CV"] = cfg_shape["CV"]
+        spec["petals"] = cfg_shape["petals"]
+    elif spec["type"] == "polygon":
+        spec["vertices"] = cfg_shape["vertices"]
+    try:
+        return make_shape(spec)
+    except ValueError as e:
+        raise ConfigError(f"params.shape: {e}") from None
+
+
+class _GrainDiagnostics:
+    """Time series of grain 0 (position, velocity, angle, spin) and steady means at the end."""
+
+    def __init__(self, gamma_dot=None):
+        self.gamma_dot = gamma_dot
+
+    def row(self, sim):
+        g = sim.solver.grains
+        row = {"grain_x": g.pos[0, 0], "grain_y": g.pos[0, 1], "grain_vx": g.vel[0, 0],
+               "grain_vy": g.vel[0, 1], "grain_angle": g.angle[0], "grain_omega": g.omega[0]}
+        if g.n > 1:
+            row.update({"grain1_x": g.pos[1, 0], "grain1_y": g.pos[1, 1], "grain1_vx": g.vel[1, 0],
+                        "grain1_vy": g.vel[1, 1]})
+        if self.gamma_dot:
+            # Omega* > 0 for a grain turning with the shear (clockwise for du/dy > 0)
+            row["omega_star"] = -g.omega[0] / self.gamma_dot
+        return row
+
+    def finalize(self, sim, run_file, end_reason):
+        import h5py  # noqa: F401
+
+        f = run_file.f
+        summ = f["diagnostics"].require_group("summary")
+        summ.attrs["end_reason"] = end_reason
+        ts = f["timeseries"]
+        if self.gamma_dot and "omega_star" in ts:
+            w = ts["omega_star"][...]
+            t = ts["t"][...]
+            tail = t >= t[-1] * 0.6
+            if tail.sum() >= 2:
+                summ.attrs["omega_star_mean"] = float(w[tail].mean())
+                summ.attrs["omega_star_sem"] = float(w[tail].std(ddof=1) / math.sqrt(tail.sum()))
+
+
+class shear_disk:
+    """One free, neutrally buoyant grain at mid-gap of a Couette cell (top wall at gamma_dot H).
+
+    Reference length: the grain's equivalent diameter D (resolution.n particles, default 16).
+    The fluid starts from the linear shear profile, so the grain spins up in a few R^2/nu.
+    """
+    PARAMS = Section({
+        "R": F(1.0e-4, 0.0, lo_open=True, doc="equivalent radius [m]"),
+        "H_over_D": F(10.0, 2.0, 1000.0),
+        "L_over_H": F(1.0, 0.1, 100.0),
+        "Re_p": F(0.05, 0.0, 100.0, lo_open=True, doc="4 R^2 gamma_dot / nu (Eq. 17)"),
+        "density_ratio": F(1.0, 0.0, lo_open=True),
+        "angle": F(0.0, doc="initial orientation [rad]"),
+        "shape": SHAPE,
+        "t_strain": F(None, 0.0, lo_open=True, nullable=True, doc="run length in strain units"),
+        "t_viscous": F(4.0, 0.0, lo_open=True, doc="run length in R^2/nu when t_strain is null"),
+        "initial_shear": B(True, doc="start from the linear Couette profile"),
+    })
+
+    @classmethod
+    def build(cls, cfg, default_shape="disk"):
+        prm = cfg["params"]
+        R = prm["R"]
+        dp = spacing(cfg, 2 * R, 16)
+        nu = cfg["fluid"]["nu"]
+        rho0 = cfg["fluid"]["rho0"]
+        H = round(prm["H_over_D"] * 2 * R / dp) * dp
+        L = max(1, round(prm["L_over_H"] * H / dp)) * dp
+        gd = prm["Re_p"] * nu / (4 * R * R)
+        U = gd * H
+        walls, blocks, nl = channel_walls(cfg, L, H, dp, rho0, v_top=(U, 0.0))
+        xf, yf = lattice(0.0, L, 0.0, H, dp)
+        fluid = fluid_block(xf, yf, dp, rho0)
+        if prm["initial_shear"]:
+            fluid["vx"] = gd * fluid["y"]
+        shape = shape_from(prm["shape"], R)
+        centre = (0.5 * L, 0.5 * H)
+        gs, parts = with_grains(cfg, fluid, [shape], [centre], [prm["angle"]],
+                                prm["density_ratio"] * rho0, walls, L, 0.0, (0.0, 0.0),
+                                velocities=[(gd * centre[1] if prm["initial_shear"] else 0.0, 0.0)],
+                                omegas=[-0.5 * gd if prm["initial_shear"] else 0.0])
+        if prm["t_strain"] is not None:
+            t_end = prm["t_strain"] / gd
+        else:
+            t_end = prm["t_viscous"] * R * R / nu
+        t_end = cfg["time"]["t_end"] or t_end
+        sc = Scene(cfg["scene"], dp, (0.0, L, -nl * dp, H + nl * dp), True, parts + blocks, walls,
+                   (0.0, 0.0), U, grains=gs, t_end=t_end,
+                   info={"gamma_dot": gd, "R": R, "H": H, "L": L, "dp": dp, "Re_p": prm["Re_p"],
+                         "aspect_ratio": shape.aspect_ratio(), "jeffery_period": _jeffery(shape, gd)})
+        sc.diagnostics = _GrainDiagnostics(gd)
+        return sc
+
+
+def _jeffery(shape, gd):
+    ar = shape.aspect_ratio()
+    if ar >= 1 - 1e-9:
+        return float("inf")
+    # a, b semi-axes with a b fixed by the area; T = 2 pi (a^2 + b^2) / (gamma_dot a b)
+    return 2 * math.pi * (1 + ar * ar) / (gd * ar)
+
+
+class shear_ellipse(shear_disk):
+    DEFAULTS = {"params": {"shape": {"type": "ellipse", "AR": 0.5}}}
+
+
+class settling_disk:
+    """A disk settling from rest in a closed box of fluid (reference length D, default n = 16)."""
+    PARAMS = Section({
+        "R": F(1.25e-3, 0.0, lo_open=True),
+        "W_over_D": F(8.0, 1.5, 1000.0),
+        "H_over_D": F(16.0, 2.0, 1000.0),
+        "start_over_D": F(4.0, 0.5, 1000.0, doc="initial gap below the lid, in D"),
+        "density_ratio": F(1.5, 0.0, lo_open=True),
+        "g": F(9.81, 0.0),
+        "shape": SHAPE,
+        "t_default": F(0.3, 0.0, lo_open=True),
+    })
+
+    @staticmethod
+    def build(cfg):
+        prm = cfg["params"]
+        R = prm["R"]
+        D = 2 * R
+        dp = spacing(cfg, D, 16)
+        rho0 = cfg["fluid"]["rho0"]
+        nu = cfg["fluid"]["nu"]
+        W = round(prm["W_over_D"] * D / dp) * dp
+        H = round(prm["H_over_D"] * D / dp) * dp
+        g = prm["g"]
+        rr = prm["density_ratio"]
+        # Stokes-like estimate capped by the inertial terminal speed: sets c0
+        v_term = min(math.sqrt(abs(rr - 1) * g * D), abs(rr - 1) * g * R * R / (4 * nu) + 1e-12)
+        vmax = max(v_term, 1e-6)
+        c0 = cfg["sph"]["c0"] or cfg["sph"]["c0_factor"] * max(vmax, math.sqrt(g * H) / 10)
+        B_ = c0 * c0 * rho0 / 7.0
+        nl = wall_layers(cfg)
+        xf, yf = lattice(0.0, W, 0.0, H, dp)
+        rho = rho0 * (1.0 + rho0 * g * (H - yf) / B_) ** (1.0 / 7.0)
+        fluid = fluid_block(xf, yf, dp, rho0, rho)
+        xs, ys = lattice(-nl * dp, W + nl * dp, -nl * dp, H + nl * dp, dp)
+        out = (xs < 0) | (xs > W) | (ys < 0) | (ys > H)
+        walls = [Wall("bottom", (0.0, 0.0), (0.0, 0.0), (0.0, 1.0), W),
+                 Wall("top", (0.0, 0.0), (0.0, H), (0.0, -1.0), W),
+                 Wall("left", (0.0, 0.0), (0.0, 0.0), (1.0, 0.0), H),
+                 Wall("right", (0.0, 0.0), (W, 0.0), (-1.0, 0.0), H)]
+        xs, ys = xs[out], ys[out]
+        wid = np.where(ys < 0, 0, np.where(ys > H, 1, np.where(xs < 0, 2, 3)))
+        blocks = [wall_block(xs[wid == i], ys[wid == i], dp, rho0, i, (0.0, 0.0)) for i in range(4)]
+        shape = shape_from(prm["shape"], R)
+        centre = (0.5 * W, H - prm["start_over_D"] * D)
+        gs, parts = with_grains(cfg, fluid, [shape], [centre], [0.0], rr * rho0, walls, 0.0, 0.0,
+                                (0.0, -g))
+        sc = Scene(cfg["scene"], dp, (-nl * dp, W + nl * dp, -nl * dp, H + nl * dp), False,
+                   parts + blocks, walls, (0.0, -g), max(vmax, c0 / cfg["sph"]["c0_factor"]),
+                   hydrostatic=True, grains=gs, t_end=cfg["time"]["t_end"] or prm["t_default"],
+                   info={"R": R, "W": W, "H": H, "dp": dp, "v_terminal_estimate": v_term})
+        sc.diagnostics = _GrainDiagnostics()
+        return sc
+
+
+class collision:
+    """Two grains approaching head-on (no fluid, no gravity): restitution and contact duration."""
+    PARAMS = Section({
+        "R": F(1.0e-3, 0.0, lo_open=True),
+        "density": F(2650.0, 0.0, lo_open=True, doc="grain density [kg/m^3] (mass = density x area)"),
+        "speed": F(0.1, 0.0, lo_open=True, doc="approach speed of each grain [m/s]"),
+        "gap_over_R": F(0.05, 0.0, 10.0, lo_open=True, doc="initial surface gap / R"),
+        "shape": SHAPE,
+        "t_default": F(None, 0.0, lo_open=True, nullable=True),
+    })
+    DEFAULTS = {"sph": {"cfl": 1.0}, "output": {"timeseries_every": 1}}
+
+    @staticmethod
+    def build(cfg):
+        prm = cfg["params"]
+        R = prm["R"]
+        dp = spacing(cfg, 2 * R, 20)
+        shape = shape_from(prm["shape"], R)
+        rb = shape.bounding_radius()
+        gap = prm["gap_over_R"] * R
+        # centres on a lattice row, far from everything else; no walls, no periodicity
+        c0 = (4 * rb, 4 * rb)
+        c1 = (4 * rb + 2 * rb + gap, 4 * rb)
+        empty = fluid_block(np.zeros(0), np.zeros(0), dp, 1000.0)
+        v = prm["speed"]
+        gs, parts = with_grains(cfg, empty, [shape, shape], [c0, c1], [0.0, 0.0], prm["density"],
+                                [], 0.0, 0.0, (0.0, 0.0), velocities=[(v, 0.0), (-v, 0.0)], dp=dp)
+        t_end = prm["t_default"] or (gap / (2 * v) + 20 * _hertz_time(gs, cfg, 2 * v))
+        sc = Scene("collision", dp, (0.0, 12 * rb + gap, 0.0, 8 * rb), False, parts, [], (0.0, 0.0),
+                   v, grains=gs, t_end=cfg["time"]["t_end"] or t_end,
+                   info={"R": R, "dp": dp, "speed": v, "e_input": cfg["dem"]["e"],
+                         "hertz_contact_time": _hertz_time(gs, cfg, 2 * v)})
+        sc.diagnostics = _CollisionDiagnostics(2 * v)
+        return sc
+
+
+def _hertz_time(gs, cfg, v):
+    from hpc_sphdem.dem import cpu as dem
+
+    E_star = dem.effective_modulus(cfg["dem"]["E"], cfg["dem"]["poisson"], cfg["dem"]["E"], cfg["dem"]["poisson"])
+    m = gs.mass
+    M = m[0] * m[1] / (m[0] + m[1])
+    Rs = gs.radius_eq[0] * gs.radius_eq[1] / (gs.radius_eq[0] + gs.radius_eq[1])
+    return dem.hertz_contact_time(M, Rs, E_star, v)
+
+
+class _CollisionDiagnostics(_GrainDiagnostics):
+    def __init__(self, v_in):
+        super().__init__(None)
+        self.v_in = v_in
+        self.t_first = None
+        self.t_last = None
+
+    def row(self, sim):
+        g = sim.solver.grains
+        touching = bool(np.abs(g.f_contact).max() > 0)
+        if touching:
+            if self.t_first is None:
+                self.t_first = sim.t
+            self.t_last = sim.t
+        r = super().row(sim)
+        r["in_contact"] = float(touching)
+        return r
+
+    def finalize(self, sim, run_file, end_reason):
+        super().finalize(sim, run_file, end_reason)
+        g = sim.solver.grains
+        summ = run_file.f["diagnostics"]["summary"]
+        v_out = g.vel[1, 0] - g.vel[0, 0]
+        summ.attrs["restitution"] = float(v_out / self.v_in)
+        if self.t_first is not None:
+            summ.attrs["contact_duration"] = float(self.t_last - self.t_first)

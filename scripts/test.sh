@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Run the test suite: `bash scripts/test.sh [pytest args...]`.
+#   bash scripts/test.sh                               # everything under tests/
+#   bash scripts/test.sh tests/test_environment.py -x  # given test paths replace the default tests/
+#   bash scripts/test.sh -m "not slurm"                # extra options go through to pytest
+# Sources .stack/env.sh (written by scripts/setup.sh) when present.  Exit code 5 from pytest
+# (no test collected) is reported as a failure, never as success.
+set -euo pipefail
+ROOT=$(cd -- "$(dirname -- "${BASH_SOURCE[0]}")/.." && pwd -P)
+cd "$ROOT"
+if [ -f .stack/env.sh ]; then
+  # shellcheck disable=SC1091
+  . .stack/env.sh
+else
+  echo "[test] note: .stack/env.sh not found (run 'bash scripts/setup.sh'); using $(command -v python || echo 'no python')" >&2
+fi
+export NUMBA_NUM_THREADS=${NUMBA_NUM_THREADS:-2}
+export PYTEST_TIMEOUT=${PYTEST_TIMEOUT:-1200}   # pytest-timeout's per-test default: no hung CI run
+
+# Test paths given on the command line replace the default `tests` (else pytest would run both).
+default=(tests)
+for a in "$@"; do
+  case "$a" in
+    -*) ;;
+    tests|tests/*|*.py|*.py::*) [ -e "${a%%::*}" ] && default=() ;;
+  esac
+done
+
+args=(-q "${default[@]}" "$@")
+echo "[test $(date +%H:%M:%S)] python -m pytest ${args[*]}   (NUMBA_NUM_THREADS=$NUMBA_NUM_THREADS)"
+rc=0
+python -m pytest "${args[@]}" || rc=$?
+case $rc in
+  0) ;;
+  5) echo "[test] FAILED: pytest collected no tests (exit code 5): check the paths and -k/-m selections" >&2 ;;
+  *) echo "[test] FAILED: pytest exit code $rc" >&2 ;;
+esac
+echo "[test $(date +%H:%M:%S)] exit $rc"
+exit $rc
