@@ -167,7 +167,8 @@ class GrainSet:
         m = float(self.mass[self.motion == FREE].min()) if (self.motion == FREE).any() else float(self.mass.min())
         r = float(self.radius_eq.min())
         speed = float(np.abs(self.vel).max()) * 2.0 + float(np.abs(self.omega * self.radius_eq).max()) * 2.0
-        v = max(speed, self.dem.get("v_ref", 0.0), 1e-12)
+        # a scene that knows its approach speeds (shear: ~gamma_dot D) says so; else the grain speeds
+        v = self.dem["v_ref"] if self.dem.get("v_ref") else max(speed, 1e-12)
         # the lightest grain pair (M* = M/2, R* = R/2) has the shortest contact
         return dem.dt_dem(0.5 * m, 0.5 * r, E_star, v)
 

@@ -75,12 +75,16 @@ class Simulation:
         self.solver = Solver(cfg, self.scene, self.arch)
         self.solver.distribute(ParticleSet.concat(self.scene.particles))
         self.hash = scene_hash(cfg)
+        # time.max_steps only says where a run stops, not what it computes: a run stopped at
+        # max_steps may be resumed with a larger one
+        self.resume_hash = scene_hash(dict(cfg, time=dict(cfg["time"], max_steps=None)))
         self.t_end = self.scene.t_end
         self.max_steps = cfg["time"]["max_steps"]
         self.diag = getattr(self.scene, "diagnostics", None)
         self.stop_signal = 0
         self.run_file = None
         self.snap_index = 0
+        self.last_snap_step = -1
         self.ke_scale = None
 
     # -- helpers ----------------------------------------------------------------------------
@@ -137,7 +141,7 @@ class Simulation:
             # fluid drags the fixed bottom wall along +x and holds the top back: average both
             row["tau_wall"] = 0.5 * (row["tau_bottom"] - row["tau_top"])
         if self.diag is not None:
-            row.update(self.diag.row(self))
+            row.update(self.diag.row(self, row))
         return row
 
     # -- guards -----------------------------------------------------------------------------
@@ -173,7 +177,7 @@ class Simulation:
             return
         s = self.solver
         meta = {"t": s.t, "step": s.step, "dt": s.dt, "hash": self.hash, "snap_index": self.snap_index,
-                "ranks": self.comm.Get_size()}
+                "ranks": self.comm.Get_size(), "resume_hash": self.resume_hash}
         rep = {"bounds": s.domain.bounds}
         if s.grains is not None:
             rep.update(s.grains.state_arrays())
@@ -187,7 +191,9 @@ class Simulation:
     def restore(self):
         path = self.path("checkpoint.h5")
         fields, same_layout, meta, rep = hdf5.read_checkpoint(path, self.comm)
-        if meta.get("hash") != self.hash:
+        same = (meta["resume_hash"] == self.resume_hash) if "resume_hash" in meta else \
+            (meta.get("hash") == self.hash)
+        if not same:
             raise RunFailed(f"checkpoint {path} belongs to another scene (hash {meta.get('hash')}, "
                             f"this run {self.hash})")
         s = self.solver
@@ -324,7 +330,10 @@ class Simulation:
             return
         if force and not due and self.snap_index > 0 and self.t < snaps[-1] * (1 - 1e-12):
             return
+        if force and not due and self.step == self.last_snap_step:
+            return  # the final state was already written on schedule: no duplicate snapshot
         self.run_file.write_snapshot(self.snap_index, self.t, self.step, self.snapshot_fields())
+        self.last_snap_step = self.step
         self.snap_index += 1
         while self.snap_index < len(snaps) and self.t >= snaps[self.snap_index] * (1 - 1e-12):
             self.snap_index += 1

@@ -1,8 +1,10 @@
 """Scene registry: name -> module/class with PARAMS (a config Section), optional DEFAULTS and
 check(cfg), and build(cfg) -> scenes.base.Scene."""
 from hpc_sphdem.scenes.channel import couette, poiseuille
-from hpc_sphdem.scenes.grain_scenes import collision, settling_disk, shear_disk, shear_ellipse
+from hpc_sphdem.scenes.grain_scenes import (collision, periodic_box, settling_disk, shear_disk,
+                                            shear_ellipse)
 from hpc_sphdem.scenes.hydrostatic import hydrostatic
+from hpc_sphdem.scenes.couette_suspension import couette_suspension
 
 SCENES = {
     "couette": couette,
@@ -12,4 +14,6 @@ SCENES = {
     "shear_disk": shear_disk,
     "shear_ellipse": shear_ellipse,
     "settling_disk": settling_disk,
+    "periodic_box": periodic_box,
+    "couette_suspension": couette_suspension,
 }

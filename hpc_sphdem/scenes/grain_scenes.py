@@ -42,7 +42,7 @@ class _GrainDiagnostics:
     def __init__(self, gamma_dot=None):
         self.gamma_dot = gamma_dot
 
-    def row(self, sim):
+    def row(self, sim, base=None):
         g = sim.solver.grains
         row = {"grain_x": g.pos[0, 0], "grain_y": g.pos[0, 1], "grain_vx": g.vel[0, 0],
                "grain_vy": g.vel[0, 1], "grain_angle": g.angle[0], "grain_omega": g.omega[0]}
@@ -244,14 +244,14 @@ class _CollisionDiagnostics(_GrainDiagnostics):
         self.t_first = None
         self.t_last = None
 
-    def row(self, sim):
+    def row(self, sim, base=None):
         g = sim.solver.grains
         touching = bool(np.abs(g.f_contact).max() > 0)
         if touching:
             if self.t_first is None:
                 self.t_first = sim.t
             self.t_last = sim.t
-        r = super().row(sim)
+        r = super().row(sim, base)
         r["in_contact"] = float(touching)
         return r
 
@@ -263,3 +263,91 @@ class _CollisionDiagnostics(_GrainDiagnostics):
         summ.attrs["restitution"] = float(v_out / self.v_in)
         if self.t_first is not None:
             summ.attrs["contact_duration"] = float(self.t_last - self.t_first)
+
+
+class _MomentumDiagnostics(_GrainDiagnostics):
+    """Adds the total linear momentum, fluid (m v) + grains (M V), and the largest single momentum."""
+
+    def row(self, sim, base=None):
+        s = sim.solver
+        a = s.p.a
+        fl = a["kind"] == 0
+        m = a["mass"][fl]
+        px, py = m * a["vx"][fl], m * a["vy"][fl]
+        pmax = float(np.sqrt(px * px + py * py).max()) if fl.any() else 0.0
+        # grain state is replicated: rank 0 adds it once
+        vec = np.array([px.sum(), py.sum()])
+        if s.comm.Get_rank() == 0:
+            vec += (s.grains.mass[:, None] * s.grains.vel).sum(0)
+        vec = s.allreduce_sum(vec)
+        g = s.grains
+        pmax = max(s.allreduce_max(pmax), float((g.mass * np.hypot(g.vel[:, 0], g.vel[:, 1])).max()))
+        r = super().row(sim, base)
+        r.update({"momentum_x": vec[0], "momentum_y": vec[1], "momentum_max_particle": pmax,
+                  "contact_force_max": float(np.abs(g.f_contact).max())})
+        return r
+
+
+class periodic_box:
+    """Fluid and a few free grains in a box periodic in x, free surfaces in y: no walls, no body
+    force, random initial velocities (the momentum-conservation check; see tests/test_grains.py).
+
+    Reference length: the box width W (resolution.n particles across it, default 24). The grains
+    are disks in a row at mid-height, a surface gap of about ``gap_over_dp`` dp apart, shifted
+    along x by ``x_offset_over_W`` W (wrapped: a grain can start across the periodic seam); every
+    velocity gets a uniform ``drift`` along x on top (so the grains cross slab boundaries and the
+    seam). The low default viscosity lets the grains collide within a few hundred steps.
+    """
+    DEFAULTS = {"fluid": {"nu": 1.0e-7}}
+    PARAMS = Section({
+        "W": F(1.0e-3, 0.0, lo_open=True, doc="periodic length [m]"),
+        "H_over_W": F(0.75, 0.1, 10.0, doc="fluid height / W"),
+        "grains": I(3, 0, 64),
+        "R_over_W": F(0.1, 0.0, 0.5, lo_open=True, doc="grain radius / W"),
+        "gap_over_dp": F(0.25, 0.0, 100.0, doc="surface gap between neighbouring grains / dp"),
+        "x_offset_over_W": F(0.0, -1.0, 1.0, doc="shift of the grain row along x / W"),
+        "density_ratio": F(1.5, 0.0, lo_open=True),
+        "U": F(1.0e-2, 0.0, lo_open=True, doc="standard deviation of the initial velocities [m/s]"),
+        "drift": F(0.0, doc="uniform x velocity added to fluid and grains [m/s]"),
+        "seed": I(1, 0, 2 ** 31 - 1),
+        "t_default": F(1.0, 0.0, lo_open=True, doc="t_end when time.t_end is null [s]"),
+    })
+
+    @staticmethod
+    def build(cfg):
+        prm = cfg["params"]
+        W0 = prm["W"]
+        dp = spacing(cfg, W0, 24)
+        W = max(1, round(W0 / dp)) * dp
+        H = max(1, round(prm["H_over_W"] * W / dp)) * dp
+        R = prm["R_over_W"] * W
+        ng = prm["grains"]
+        pitch = 2 * R + prm["gap_over_dp"] * dp
+        if ng and (ng * pitch > W + 1e-12 or 2 * R > H):
+            raise ConfigError(f"params.grains: {ng} grains of R={R:.3g} m do not fit in a row across "
+                              f"W={W:.3g} m (lower params.grains or params.R_over_W)")
+        rng = np.random.default_rng(prm["seed"])
+        U = prm["U"]
+        rho0 = cfg["fluid"]["rho0"]
+        xf, yf = lattice(0.0, W, 0.0, H, dp)
+        fluid = fluid_block(xf, yf, dp, rho0)
+        drift = prm["drift"]
+        fluid["vx"] = U * rng.standard_normal(len(xf)) + drift
+        fluid["vy"] = U * rng.standard_normal(len(xf))
+        shapes = [shape_from({"type": "disk"}, R)] * ng
+        x_first = 0.5 * (W - ng * pitch) + 0.5 * pitch + prm["x_offset_over_W"] * W
+        centres = [(float(np.mod(x_first + i * pitch, W)), 0.5 * H) for i in range(ng)]
+        vel = [tuple(U * rng.standard_normal(2) + np.array([drift, 0.0])) for _ in range(ng)]
+        om = [float(U / R * rng.standard_normal()) for _ in range(ng)]
+        parts = [fluid]
+        gs = None
+        if ng:
+            gs, parts = with_grains(cfg, fluid, shapes, centres, [0.0] * ng,
+                                    prm["density_ratio"] * rho0, [], W, 0.0, (0.0, 0.0),
+                                    velocities=vel, omegas=om, dp=dp)
+        sc = Scene(cfg["scene"], dp, (0.0, W, 0.0, H), True, parts, [], (0.0, 0.0), 4.0 * U + abs(drift),
+                   grains=gs, t_end=cfg["time"]["t_end"] or prm["t_default"],
+                   info={"W": W, "H": H, "R": R, "dp": dp, "grains": ng})
+        if gs is not None:
+            sc.diagnostics = _MomentumDiagnostics()
+        return sc
