@@ -53,7 +53,7 @@ def pair_normalisation(n, area, r_lo, r_hi, n_bins):
 class SuspensionDiagnostics:
     def __init__(self, L, H, R, gamma_dot, mu_f, rho_f, phi, Re_p, Ba, n_layers=250, n_theta=36,
                  steady_detect=True, strain_window=10.0, steady_window=5.0, strain_min=2.0,
-                 rel_tol=0.02):
+                 rel_tol=0.02, strain_end=math.inf):
         self.L, self.H, self.R = L, H, R
         self.gd = gamma_dot
         self.mu_f = mu_f
@@ -66,7 +66,8 @@ class SuspensionDiagnostics:
         self.steady_window = steady_window
         self.strain_min = strain_min
         self.rel_tol = rel_tol
-        self.steady_strain = None if steady_detect else 0.0
+        self.strain_end = strain_end
+        self.steady_strain = None  # never set when detection is off: the second half is averaged
         self.detect_strain = 0.0
         self.reset_accumulators()
         self.series = {k: [] for k in ("strain",) + STRESS_KEYS}
@@ -117,7 +118,7 @@ class SuspensionDiagnostics:
                "stress_reynolds_fluid": st_rf, "omega_star": omega_star}
         for k, v in out.items():
             self.series[k].append(v)
-        if self.steady_strain is None:
+        if self.steady_strain is None and self.steady_detect:
             s0 = detect_steady(self.series["strain"], self.series["mu_r_wall"], self.steady_window,
                                self.rel_tol, self.strain_min)
             if s0 is not None:
@@ -125,6 +126,10 @@ class SuspensionDiagnostics:
                 self.detect_strain = strain  # profiles and g(r, theta) accumulate from here
                 self.reset_accumulators()
         if self.steady_strain is not None and strain >= self.steady_strain:
+            self.accumulate(sim)
+        elif self.steady_strain is None and strain >= 0.5 * self.strain_end:
+            # not steady (yet): profiles and g still average the second half of the run, which
+            # results() then reports together with end_reason saying steady state was not found
             self.accumulate(sim)
         return out
 
@@ -182,7 +187,12 @@ class SuspensionDiagnostics:
             summary[k + "_mean"] = m
             summary[k + "_sem"] = e
         summary["steady_strain"] = self.steady_strain if self.steady_strain is not None else math.nan
-        summary["end_reason"] = end_reason
+        if self.steady_strain is not None:
+            summary["end_reason"] = end_reason
+        elif self.steady_detect:
+            summary["end_reason"] = f"{end_reason} (steady state not detected: means over the second half)"
+        else:
+            summary["end_reason"] = f"{end_reason} (steady-state detection off: means over the second half)"
         acc = self.acc
         ns = max(acc["samples"][0], 1.0)
         Uw = self.gd * self.H
