@@ -31,30 +31,63 @@ class CPU:
         return "cpu"
 
 
+# environment variables that launchers set to the rank's index on its node, in order of trust
+LOCAL_RANK_VARS = ("OMPI_COMM_WORLD_LOCAL_RANK",  # Open MPI
+                   "MV2_COMM_WORLD_LOCAL_RANK",   # MVAPICH2
+                   "MPI_LOCALRANKID",             # MPICH / Intel MPI (Hydra)
+                   "PMI_LOCAL_RANK",
+                   "PALS_LOCAL_RANKID",           # Cray PALS
+                   "SLURM_LOCALID")               # srun; last: mpirun in sbatch keeps the batch's 0
+
+
+def node_local_rank(environ=None) -> int:
+    """This process's rank among the ranks on its node, from the launcher's environment.
+
+    Without any of LOCAL_RANK_VARS (e.g. a singleton run) it is 0.
+    """
+    env = os.environ if environ is None else environ
+    for var in LOCAL_RANK_VARS:
+        v = env.get(var)
+        if v not in (None, ""):
+            try:
+                return int(v)
+            except ValueError:
+                continue
+    return 0
+
+
 @dataclass(frozen=True)
 class CUDA:
     device: int | None = None  # None: chosen from the node-local MPI rank
+    precision: str = "float64"  # or "float32": see hpc_sphdem.kernels.cuda
+
+    def device_index(self, ngpu: int) -> int:
+        """The GPU this rank uses: ``device`` if given, else node-local rank mod the GPUs it sees.
+
+        With one GPU visible per rank (CUDA_VISIBLE_DEVICES set per task) that is always 0.
+        """
+        if self.device is not None:
+            return int(self.device)
+        return node_local_rank() % max(1, ngpu)
 
     def activate(self) -> None:
         from numba import cuda
 
-        dev = self.device
-        if dev is None:
-            local = int(os.environ.get("OMPI_COMM_WORLD_LOCAL_RANK",
-                                       os.environ.get("SLURM_LOCALID", "0")))
-            ngpu = max(1, len(cuda.gpus)) if cuda.is_available() else 1
-            dev = local % ngpu
+        if not cuda.is_available():
+            raise RuntimeError("backend.arch=cuda: no CUDA GPU is available (numba.cuda."
+                               "is_available() is False); NUMBA_ENABLE_CUDASIM=1 simulates one")
+        dev = self.device_index(len(cuda.gpus))
         cuda.select_device(dev)
 
     @property
     def kernels(self):
         from hpc_sphdem.kernels import cuda as cuda_kernels
 
-        return cuda_kernels
+        return cuda_kernels.for_precision(self.precision)
 
     @property
     def name(self) -> str:
-        return "cuda"
+        return "cuda" if self.precision == "float64" else f"cuda({self.precision})"
 
 
 @dataclass(frozen=True)
@@ -90,5 +123,8 @@ class Distributed:
 
 def from_config(backend: dict, comm=None):
     """Build the architecture value from the scene's ``backend`` section."""
-    child = CPU(backend.get("threads", 0)) if backend["arch"] == "cpu" else CUDA(backend.get("device"))
+    if backend["arch"] == "cpu":
+        child = CPU(backend.get("threads", 0))
+    else:
+        child = CUDA(backend.get("device"), backend.get("precision", "float64"))
     return Distributed(child, comm)

@@ -168,6 +168,16 @@ class Simulation:
         if row["ke"] > g["ke_growth"] * self.ke_scale:
             raise RunFailed(f"kinetic energy {row['ke']:.3g} exceeds guards.ke_growth x the expected "
                             f"{self.ke_scale:.3g} at step {s.step}: the run is blowing up")
+        lim = self.scene.fluid_ylim
+        if lim is not None:
+            a = s.p.a
+            y = a["y"][a["kind"] == FLUID]
+            tol = 0.5 * self.scene.dp
+            out = int(np.count_nonzero((y < lim[0] - tol) | (y > lim[1] + tol)))
+            out = int(s.allreduce_sum(np.array([float(out)]))[0])
+            if out:
+                raise RunFailed(f"{out} fluid particles entered a wall at step {s.step}, t={s.t:.6g}: "
+                                f"lower sph.cfl or raise sph.c0_factor")
         if self.diag is not None and hasattr(self.diag, "check"):
             self.diag.check(self)
 

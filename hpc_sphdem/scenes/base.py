@@ -36,6 +36,7 @@ class Scene:
     t_end: float = 1.0
     analytic: Callable | None = None  # (t, y) -> u_x for the flows that have one
     info: dict = field(default_factory=dict)  # derived numbers recorded in the output
+    fluid_ylim: tuple | None = None  # fluid must stay between these walls (a runtime guard)
 
 
 def spacing(cfg, reference_length, default_n):

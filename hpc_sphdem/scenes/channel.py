@@ -57,7 +57,8 @@ def _channel(cfg, kind):
     parts = [fluid_block(xf, yf, dp, rho0)] + blocks
     t_end = cfg["time"]["t_end"] or prm["t_default"]
     return Scene(kind, dp, (0.0, lx, -nl * dp, L + nl * dp), True, parts, walls, body, vmax,
-                 t_end=t_end, analytic=analytic, info=dict(info, L=L, dp=dp, lx=lx, nu=nu))
+                 t_end=t_end, analytic=analytic, info=dict(info, L=L, dp=dp, lx=lx, nu=nu),
+                 fluid_ylim=(0.0, L))
 
 
 class couette:

@@ -106,7 +106,7 @@ class couette_suspension:
                 "AR": shape.aspect_ratio(), "CV": shape.convexity(), "R": R, "L": L, "H": H, "dp": dp,
                 "n_grains": n_grains, "mu_f": mu_f}
         sc = Scene("couette_suspension", dp, (0.0, L, -nl * dp, H + nl * dp), True, parts + blocks,
-                   walls, (0.0, 0.0), Uw, grains=gs, t_end=t_end, info=info)
+                   walls, (0.0, 0.0), Uw, grains=gs, t_end=t_end, info=info, fluid_ylim=(0.0, H))
         sc.diagnostics = SuspensionDiagnostics(
             L, H, R, gd, mu_f, rho0, phi_real, prm["Re_p"], Ba, prm["n_layers"], prm["n_theta"],
             prm["steady_detect"], prm["strain_window"], prm["steady_window"], prm["strain_min"],

@@ -1,0 +1,222 @@
+"""GPU check: CPU-against-GPU agreement on a mid-size scene, then particle-steps/s on the GPU.
+
+    python benchmarks/gpu_check.py                      # on a machine with a CUDA GPU
+    python benchmarks/gpu_check.py --sizes 0.25e6,1e6   # fewer sizes
+    NUMBA_ENABLE_CUDASIM=1 python benchmarks/gpu_check.py --tiny   # smoke test (simulator)
+
+1. Agreement: a Poiseuille channel (resolution.n = --agree-n, ~n^2 particles) advanced --agree-steps
+   steps with backend.arch=cpu and with backend.arch=cuda in this process; prints the largest
+   relative difference per particle field (scale: the field's largest magnitude; velocities share
+   the speed scale, positions the box size) and fails (exit 1) above --tol. The same for the
+   float32 option against float64, and the float32 fluid_rates kernel's error on one state.
+2. Throughput at ~0.25 M, 1 M and 4 M particles (Poiseuille, params.aspect = 4, resolution.n
+   chosen for the size), for float64 and float32:
+   * step:   Solver.advance end to end (two evaluations a step) as the solver runs today, i.e.
+             with the halo, gathers and integrator on the host and the arrays copied each call;
+   * device: cell_sort + fluid_rates on device-resident arrays, twice a step: the rate the
+             kernels allow once the particles stay on the device.
+Without a GPU (and without the simulator) it prints why and exits 0.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+
+def log(*a):
+    print(*a, flush=True)
+
+
+def make_cfg(n, aspect, arch, precision="float64", extra=()):
+    from hpc_sphdem.config import resolve_scene, apply_overrides
+
+    raw = {"scene": "poiseuille"}
+    sets = [f"resolution.n={n}", f"params.aspect={aspect}", f"backend.arch={arch}",
+            f"backend.precision={precision}", "output.snapshots=0"] + list(extra)
+    return resolve_scene(apply_overrides(raw, sets))
+
+
+class Recorder:
+    """Wraps a kernel namespace; keeps copies of the last cell_sort and fluid_rates arguments."""
+
+    def __init__(self, k):
+        self._k = k
+        self.calls = {}
+
+    def __getattr__(self, name):
+        attr = getattr(self._k, name)
+        if name not in ("cell_sort", "fluid_rates"):
+            return attr
+
+        def rec(*args):
+            attr(*args)
+            self.calls[name] = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
+
+        return rec
+
+
+def simulation(cfg):
+    from mpi4py import MPI
+
+    from hpc_sphdem.simulation import Simulation
+
+    return Simulation(cfg, None, MPI.COMM_SELF)
+
+
+def state(sim):
+    a = sim.solver.p.a
+    order = np.argsort(a["gid"], kind="stable")
+    return {k: np.asarray(a[k][order], dtype=float) for k in ("x", "y", "vx", "vy", "rho")}
+
+
+def rel_diffs(a, b):
+    """Largest |a - b| per field over a scale: velocities share the speed, positions the extent."""
+    vs = max(np.abs(a["vx"]).max(), np.abs(a["vy"]).max(), 1e-300)
+    xs = max(np.abs(a["x"]).max(), np.abs(a["y"]).max(), 1e-300)
+    out = {}
+    for k in a:
+        s = vs if k in ("vx", "vy") else xs if k in ("x", "y") else max(np.abs(a[k]).max(), 1e-300)
+        out[k] = float(np.abs(a[k] - b[k]).max() / s)
+    return out
+
+
+def fmt(d):
+    return "  ".join(f"{k} {v:.2e}" for k, v in d.items())
+
+
+def agreement(n, steps, tol):
+    """CPU vs CUDA (float64), CUDA float32 vs float64; returns True when within tol."""
+    runs = {}
+    rec = None
+    for tag, arch, prec in (("cpu", "cpu", "float64"), ("cuda", "cuda", "float64"),
+                            ("cuda32", "cuda", "float32")):
+        sim = simulation(make_cfg(n, 1.0, arch, prec))
+        if tag == "cpu":
+            rec = Recorder(sim.solver.k)
+            sim.solver.k = rec
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            sim.solver.advance()
+        runs[tag] = state(sim)
+        wall = time.perf_counter() - t0
+        log(f"  {tag:7s} {len(sim.solver.p)} particles, {steps} steps, {wall:.2f} s")
+    d = rel_diffs(runs["cpu"], runs["cuda"])
+    worst = max(d.values())
+    log(f"agreement cpu vs cuda float64 (max relative difference): {fmt(d)}")
+    d32 = rel_diffs(runs["cuda"], runs["cuda32"])
+    log(f"float32 option vs float64 after {steps} steps:            {fmt(d32)}")
+    e = kernel_error_f32(rec.calls["fluid_rates"])
+    log(f"float32 fluid_rates error on one state (vs float64):      {fmt(e)}")
+    ok = worst <= tol
+    log(f"AGREEMENT {'OK' if ok else 'FAILED'}: worst {worst:.2e} (tolerance {tol:.0e})")
+    return ok
+
+
+def kernel_error_f32(args):
+    """Relative error of the float32 fluid_rates outputs against float64 on the same input."""
+    from hpc_sphdem.kernels import cuda as kc
+
+    outs = {}
+    for prec in ("float64", "float32"):
+        a = [x.copy() if isinstance(x, np.ndarray) else x for x in args]
+        kc.for_precision(prec).fluid_rates(*a)
+        outs[prec] = dict(zip(("ax", "ay", "drho", "vsig"), (a[21], a[22], a[23], a[26])))
+    ref, got = outs["float64"], outs["float32"]
+    acc = max(np.abs(ref["ax"]).max(), np.abs(ref["ay"]).max(), 1e-300)
+    # drho is round-off where the flow is incompressible: its scale is rho0 x the largest velocity
+    # gradient, vsig / h (vsig ~ h |grad v|)
+    params = args[16]
+    rate = max(params[kc.P_RHO0] * np.abs(ref["vsig"]).max() / params[kc.P_H], 1e-300)
+    res = {}
+    for k in ref:
+        s = acc if k in ("ax", "ay") else rate if k == "drho" else max(np.abs(ref[k]).max(), 1e-300)
+        res[k] = float(np.abs(ref[k] - got[k]).max() / s)
+    return res
+
+
+def _upload(args):
+    from numba import cuda
+
+    return [cuda.to_device(a) if isinstance(a, np.ndarray) else a for a in args]
+
+
+def throughput(n_target, precisions, steps, reps, aspect=4.0):
+    from numba import cuda
+
+    from hpc_sphdem.kernels import cuda as kc
+
+    n_res = max(8, int(round(math.sqrt(n_target / aspect))))
+    for prec in precisions:
+        sim = simulation(make_cfg(n_res, aspect, "cuda", prec))
+        rec = Recorder(sim.solver.k)
+        sim.solver.k = rec
+        npart = len(sim.solver.p)
+        sim.solver.advance()  # compile and warm up
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            sim.solver.advance()
+        t_step = (time.perf_counter() - t0) / steps
+        # device-resident: the last evaluation's arrays, uploaded once
+        k = kc.for_precision(prec)
+        cs, fr = (_upload(rec.calls[nm]) for nm in ("cell_sort", "fluid_rates"))
+        k.cell_sort(*cs)
+        k.fluid_rates(*fr)
+        cuda.synchronize()
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            k.cell_sort(*cs)
+            k.fluid_rates(*fr)
+        cuda.synchronize()
+        t_eval = (time.perf_counter() - t0) / reps
+        log(f"  {npart:9d} particles  {prec}:  step {npart / t_step:10.3e} particle-steps/s "
+            f"({t_step * 1e3:8.1f} ms/step)   device {npart / (2 * t_eval):10.3e} "
+            f"particle-steps/s ({t_eval * 1e3:7.2f} ms/evaluation)")
+        del sim, rec, cs, fr
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sizes", default="0.25e6,1e6,4e6", help="particle counts, comma separated")
+    ap.add_argument("--precisions", default="float64,float32")
+    ap.add_argument("--steps", type=int, default=3, help="timed steps per size")
+    ap.add_argument("--reps", type=int, default=10, help="timed device-resident evaluations")
+    ap.add_argument("--agree-n", type=int, default=96, help="resolution.n of the agreement scene")
+    ap.add_argument("--agree-steps", type=int, default=20)
+    ap.add_argument("--tol", type=float, default=1e-10,
+                    help="largest relative CPU/GPU difference accepted (the GPU contracts to FMA, "
+                         "the CPU kernels use fastmath: round-off grows a little over the steps)")
+    ap.add_argument("--tiny", action="store_true", help="simulator smoke test: tiny sizes")
+    args = ap.parse_args(argv)
+
+    from numba import cuda
+
+    from hpc_sphdem.kernels import cuda as kc
+
+    if not kc.SIMULATOR and not cuda.is_available():
+        log("gpu_check: skipped: no CUDA GPU available (numba.cuda.is_available() is False) and "
+            "the simulator is off (NUMBA_ENABLE_CUDASIM=1 runs it on the simulator, slowly)")
+        return 0
+    if args.tiny:
+        args.sizes, args.agree_n, args.agree_steps, args.steps, args.reps = "100", 8, 2, 1, 1
+        args.tol = min(args.tol, 1e-12)
+    dev = "CUDA simulator" if kc.SIMULATOR else cuda.get_current_device().name
+    if isinstance(dev, bytes):
+        dev = dev.decode()
+    log(f"gpu_check on {dev}; numba threads {__import__('numba').get_num_threads()}")
+    log(f"1. agreement: poiseuille resolution.n={args.agree_n}, {args.agree_steps} steps")
+    ok = agreement(args.agree_n, args.agree_steps, args.tol)
+    log(f"2. throughput (poiseuille, params.aspect={1 if args.tiny else 4})")
+    precisions = [p for p in args.precisions.split(",") if p]
+    for s in args.sizes.split(","):
+        throughput(float(s), precisions, args.steps, args.reps, aspect=1.0 if args.tiny else 4.0)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    sys.exit(main())

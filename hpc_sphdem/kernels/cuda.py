@@ -1,0 +1,881 @@
+"""CUDA kernels (numba-cuda): the CPU kernels' loops, one thread a particle, around the very same
+formulas of hpc_sphdem.sph.formulas, compiled here with ``cuda.jit(device=True)``.
+
+The module has the names and signatures the solver uses from hpc_sphdem.kernels.cpu
+(``cell_sort``, ``extrapolate_solids``, ``velocity_gradient_sps``, ``fluid_rates``, the flag bits,
+the params layout, ``empty_params``; the constants are imported from kernels.cpu: one layout).
+Each loop performs its CPU twin's floating-point operations in the same order over the same
+neighbours (fluid_rates folds its sums every NB_CAP neighbours, as the CPU's two-pass kernel
+does), so on the Numba CUDA simulator (``NUMBA_ENABLE_CUDASIM=1``) each kernel equals the CPU's
+bit for bit when the CPU is built without fastmath, and a run agrees with a CPU run to
+round-off (tests/test_cuda_sim.py). On a GPU, FMA contraction adds round-off of the same size.
+The flags of fluid_rates are compile-time constants: one kernel per set of active terms.
+
+Arrays: every function accepts host numpy arrays (as the solver passes them today) or device
+arrays (numba device arrays or anything with ``__cuda_array_interface__``), in any mix. A host
+input is copied to the device for the call; a host output is allocated on the device and copied
+back into the given array after the launch; a device output stays on the device. A solver that
+keeps its particles on the device can call the same functions with no transfer at all. Kernels
+are launched with explicit device arrays (never numba's automatic transfer, which copies every
+argument back) and without synchronising between launches.
+
+Cell lists on the device (``cell_sort``): an atomic histogram of particles per cell, a scan of
+the counts (multi-block: shared-memory Hillis-Steele tiles, recursively over the tile sums), an
+atomic scatter, then an insertion sort of each cell's slice of ``perm`` by particle index, one
+thread a cell. The sort makes the order (cell, index), the order of the CPU's serial counting
+sort, so both backends visit neighbours in the same order, results do not depend on how the
+atomics were scheduled, and reruns are bitwise identical.
+
+What crosses to the host in one evaluation today (Solver.evaluate unchanged):
+  * cell_sort:             x, y up; cell, start, perm down.
+  * extrapolate_solids:    13 sorted arrays + params up; p, vex, vey down (if there are solids).
+  * velocity_gradient_sps: 10 arrays + params up; txx, txy, tyy down (with SPS only).
+  * fluid_rates:           17 arrays + params up; ax, ay, drho, gcx, gcy, vsig down.
+  The halo exchange, the gather into cell order (``arr[perm]``), the Tait pressure, the solid
+  density, the wall and grain force sums, DEM and the integrator still run on the host.
+
+What remains for full device residency (only halos, reductions and output cross):
+  * Solver: ParticleSet arrays as device arrays; the gather into cell order (``gather``) and
+    the way back to owned order (``scatter_rows``) are here already; the Tait pressure, solid
+    density and vol = m / rho as element-wise kernels (``tait_pressure``/``tait_density`` are
+    compiled as device functions for that).
+  * Integrator: the symplectic half and full updates and shifting as element-wise kernels.
+  * Grains: force and torque sums per body on the device in a fixed order (one thread a body
+    over a body-sorted index, or a segmented reduction; float atomics would make the sums
+    depend on scheduling), so that only nbody x 3 numbers go to the host for the Allreduce;
+    rigid-body updates of member particles as a kernel.
+  * DEM contacts (hpc_sphdem.dem.contacts) as a kernel over grain pairs with the contact
+    history on the device; wall forces and the dt maxima (fmax, vsig) as device reductions.
+  * Halos and migration: pack the halo rows on the device and copy only those (or CUDA-aware
+    MPI); pinned host buffers and a stream to overlap the copies.
+
+Precision: float64 by default. ``for_precision("float32")`` (backend.precision=float32) returns
+a namespace with the same names in which fluid_rates, the dominant kernel, reads float32
+particle fields: positions as offsets from a float64 reference point per cell (x_i = ref_c +
+xr_i, xr_i float32), densities as offsets from rho0, so a pair separation x_ij = (ref_ci -
+ref_cj) + xr_i - xr_j keeps float32 precision relative to the cell (~1e-7 h), not to the box, and
+rho_i - rho_j relative to the density fluctuation, not to rho0. Loads are widened to float64 at
+once (the shared formulas carry float64 literals), so this is float32 storage and bandwidth with
+float64 arithmetic; the state and the integrator stay float64. The other kernels stay float64.
+Its error against float64 (a few 1e-7 of the accelerations) is measured by tests/test_cuda_sim.py
+and benchmarks/gpu_check.py.
+"""
+from __future__ import annotations
+
+import functools
+import inspect
+import math
+import types as _pytypes
+
+import numba
+import numpy as np
+from numba import cuda
+
+from hpc_sphdem.kernels.cpu import (  # noqa: F401  (re-exported: one layout for both backends)
+    DENSITY_DIFFUSION, FLUID, GRAIN, HYDROSTATIC_DIFFUSION, LO_SHAO, N_PARAMS, NB_CAP, P_BCOEFF,
+    P_C0, P_CI_DP2, P_CS_DP2, P_DELTA, P_ETA2, P_GAMMA, P_GX, P_GY, P_H, P_NU, P_RHO0, SHIFTING,
+    SPS, WALL, empty_params)
+from hpc_sphdem.sph import formulas as fm
+
+try:
+    from numba.cuda.core import config as _cuda_config
+
+    SIMULATOR = bool(_cuda_config.ENABLE_CUDASIM)
+except ImportError:  # older numba-cuda
+    SIMULATOR = bool(getattr(numba.config, "ENABLE_CUDASIM", 0))
+
+try:
+    from numba.cuda.cudadrv.devicearray import is_cuda_ndarray as _is_numba_device
+except ImportError:  # pragma: no cover
+    def _is_numba_device(a):
+        return hasattr(a, "copy_to_host")
+
+# threads per block: the simulator runs each thread as a Python thread, so smaller blocks there
+TPB = 64 if SIMULATOR else 128
+SCAN_T = 16 if SIMULATOR else 512  # power of two: tile of the shared-memory scan
+
+_dev_opts = dict(device=True)
+if not SIMULATOR and "forceinline" in inspect.signature(cuda.jit).parameters:
+    _dev_opts["forceinline"] = True
+_ker_opts = {} if SIMULATOR else dict(cache=True)
+_spec_opts = {}  # closures over the flags: compiled per flags value, not cached on disk
+
+
+def _device(fn):
+    return cuda.jit(**_dev_opts)(fn)
+
+
+# the shared physics, compiled for the device
+w_kernel = _device(fm.wendland_w)
+f_kernel = _device(fm.wendland_f)
+pressure_term = _device(fm.pressure_term)
+laminar_term = _device(fm.laminar_term)
+diffusion_term = _device(fm.diffusion_term)
+wendland_f_q = _device(fm.wendland_f_q)
+central_viscous_term = _device(fm.central_viscous_term)
+sps_stress = _device(fm.sps_stress)
+tait_pressure = _device(fm.tait_pressure)
+tait_density = _device(fm.tait_density)
+
+_ALPHA_2D = fm.ALPHA_2D
+
+
+# -- transfers -------------------------------------------------------------------------------
+def is_device_array(a) -> bool:
+    if _is_numba_device(a):
+        return True
+    return hasattr(a, "__cuda_array_interface__") and not isinstance(a, np.ndarray)
+
+
+def to_device(a):
+    """A device view of ``a``: itself if already on the device, else a copy."""
+    if _is_numba_device(a):
+        return a
+    if hasattr(a, "__cuda_array_interface__") and not isinstance(a, np.ndarray):
+        return cuda.as_cuda_array(a)
+    return cuda.to_device(np.ascontiguousarray(a))
+
+
+def to_host(a):
+    return a.copy_to_host() if is_device_array(a) else a
+
+
+class _Call:
+    """Device arguments of one call: host inputs go up, host outputs come back at ``done``."""
+
+    __slots__ = ("back",)
+
+    def __init__(self):
+        self.back = []
+
+    def inp(self, a):
+        return to_device(a)
+
+    def out(self, a):
+        """A device array for output ``a`` (every row of it is written by the kernel)."""
+        if is_device_array(a):
+            return to_device(a)
+        d = cuda.device_array(a.shape, a.dtype)
+        self.back.append((d, a))
+        return d
+
+    def done(self):
+        for d, a in self.back:
+            if a.size == 0:
+                continue
+            if a.flags.c_contiguous:
+                d.copy_to_host(a)
+            else:
+                a[...] = d.copy_to_host()
+        self.back = []
+
+
+def _blocks(n):
+    return (n + TPB - 1) // TPB
+
+
+# -- small utility kernels -------------------------------------------------------------------
+@cuda.jit(**_ker_opts)
+def _fill_k(a, v):
+    i = cuda.grid(1)
+    if i < a.shape[0]:
+        a[i] = v
+
+
+@cuda.jit(**_ker_opts)
+def _copy_k(src, dst, n):
+    i = cuda.grid(1)
+    if i < n:
+        dst[i] = src[i]
+
+
+@cuda.jit(**_ker_opts)
+def _gather_k(src, perm, dst):
+    i = cuda.grid(1)
+    if i < dst.shape[0]:
+        dst[i] = src[perm[i]]
+
+
+@cuda.jit(**_ker_opts)
+def _scatter_rows_k(src, perm, nown, dst):
+    s = cuda.grid(1)
+    if s < perm.shape[0]:
+        r = perm[s]
+        if r < nown:
+            dst[r] = src[s]
+
+
+def gather(src, perm, out=None):
+    """out[s] = src[perm[s]] on the device (the solver's ``arr[perm]``); returns a device array."""
+    d_src, d_perm = to_device(src), to_device(perm)
+    n = d_perm.shape[0]
+    d_out = cuda.device_array(n, d_src.dtype) if out is None else out
+    if n:
+        _gather_k[_blocks(n), TPB](d_src, d_perm, d_out)
+    return d_out
+
+
+def scatter_rows(src, perm, nown, out):
+    """out[perm[s]] = src[s] for perm[s] < nown: sorted rows back to owned order (device)."""
+    d_src, d_perm = to_device(src), to_device(perm)
+    n = d_perm.shape[0]
+    if n:
+        _scatter_rows_k[_blocks(n), TPB](d_src, d_perm, nown, out)
+    return out
+
+
+# -- cell lists ------------------------------------------------------------------------------
+@cuda.jit(**_ker_opts)
+def _cell_hist_k(x, y, x0, y0, inv_cs, ncx, ncy, cell, start):
+    i = cuda.grid(1)
+    if i >= x.shape[0]:
+        return
+    cx = int((x[i] - x0) * inv_cs)
+    cy = int((y[i] - y0) * inv_cs)
+    cx = min(max(cx, 0), ncx - 1)
+    cy = min(max(cy, 0), ncy - 1)
+    c = cy * ncx + cx
+    cell[i] = c
+    cuda.atomic.add(start, c + 1, 1)
+
+
+@cuda.jit(**_ker_opts)
+def _scan_tile_k(a, off, m, sums):
+    """Inclusive scan of a[off : off + m] tile by tile; sums[b] = total of tile b."""
+    s = cuda.shared.array(SCAN_T, numba.int64)
+    t = cuda.threadIdx.x
+    g = cuda.blockIdx.x * SCAN_T + t
+    v = 0
+    if g < m:
+        v = a[off + g]
+    s[t] = v
+    cuda.syncthreads()
+    d = 1
+    while d < SCAN_T:
+        u = 0
+        if t >= d:
+            u = s[t - d]
+        cuda.syncthreads()
+        s[t] += u
+        cuda.syncthreads()
+        d *= 2
+    if g < m:
+        a[off + g] = s[t]
+    if t == SCAN_T - 1:
+        sums[cuda.blockIdx.x] = s[t]
+
+
+@cuda.jit(**_ker_opts)
+def _scan_add_k(a, off, m, sums):
+    b = cuda.blockIdx.x
+    g = b * SCAN_T + cuda.threadIdx.x
+    if b > 0 and g < m:
+        a[off + g] += sums[b - 1]
+
+
+def _inclusive_scan(a, off, m):
+    """In-place inclusive scan of the device array a[off : off + m]."""
+    if m <= 0:
+        return
+    nb = (m + SCAN_T - 1) // SCAN_T
+    sums = cuda.device_array(nb, np.int64)
+    _scan_tile_k[nb, SCAN_T](a, off, m, sums)
+    if nb > 1:
+        _inclusive_scan(sums, 0, nb)
+        _scan_add_k[nb, SCAN_T](a, off, m, sums)
+
+
+@cuda.jit(**_ker_opts)
+def _scatter_k(cell, fill, perm):
+    i = cuda.grid(1)
+    if i < cell.shape[0]:
+        k = cuda.atomic.add(fill, cell[i], 1)
+        perm[k] = i
+
+
+@cuda.jit(**_ker_opts)
+def _sort_cells_k(start, perm, ncell):
+    """Insertion sort of each cell's slice of perm: within a cell, ascending particle index."""
+    c = cuda.grid(1)
+    if c >= ncell:
+        return
+    a = start[c]
+    b = start[c + 1]
+    for k in range(a + 1, b):
+        v = perm[k]
+        j = k - 1
+        while j >= a and perm[j] > v:
+            perm[j + 1] = perm[j]
+            j -= 1
+        perm[j + 1] = v
+
+
+def cell_sort(x, y, x0, y0, inv_cs, ncx, ncy, cell, start, perm):
+    """Counting sort of particles by cell (row-major, x fastest); fills cell, start, perm.
+
+    Same result as kernels.cpu.cell_sort: within a cell the particles keep their index order.
+    """
+    n = x.shape[0]
+    ncell = int(ncx) * int(ncy)
+    call = _Call()
+    d_x, d_y = call.inp(x), call.inp(y)
+    d_cell, d_start, d_perm = call.out(cell), call.out(start), call.out(perm)
+    _fill_k[_blocks(ncell + 1), TPB](d_start, 0)
+    if n:
+        _cell_hist_k[_blocks(n), TPB](d_x, d_y, float(x0), float(y0), float(inv_cs), int(ncx),
+                                      int(ncy), d_cell, d_start)
+        _inclusive_scan(d_start, 1, ncell)
+        fill = cuda.device_array(ncell, d_start.dtype)
+        _copy_k[_blocks(ncell), TPB](d_start, fill, ncell)
+        _scatter_k[_blocks(n), TPB](d_cell, fill, d_perm)
+        _sort_cells_k[_blocks(ncell), TPB](d_start, d_perm, ncell)
+    call.done()
+
+
+# -- solid extrapolation (Adami et al. 2012) -------------------------------------------------
+@cuda.jit(**_ker_opts)
+def _extrapolate_solids_k(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cell, start, ncx,
+                          ncy, params, p_out, vex_out, vey_out):
+    i = cuda.grid(1)
+    if i >= x.shape[0]:
+        return
+    h = params[P_H]
+    gx = params[P_GX]
+    gy = params[P_GY]
+    support2 = 4.0 * h * h
+    if kind[i] == FLUID or own[i] == 0:
+        p_out[i] = p[i]
+        vex_out[i] = vx[i]
+        vey_out[i] = vy[i]
+        return
+    sw = 0.0
+    sp = 0.0
+    srx = 0.0
+    sry = 0.0
+    svx = 0.0
+    svy = 0.0
+    sdx = 0.0
+    sdy = 0.0
+    c = cell[i]
+    cx = c % ncx
+    cy = c // ncx
+    kx0 = max(cx - 1, 0)
+    kx1 = min(cx + 1, ncx - 1)
+    for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
+        row = ky * ncx
+        for j in range(start[row + kx0], start[row + kx1 + 1]):
+            if kind[j] != FLUID:
+                continue
+            dx = x[i] - x[j]
+            dy = y[i] - y[j]
+            r2 = dx * dx + dy * dy
+            if r2 >= support2:
+                continue
+            wij = w_kernel(math.sqrt(r2), h)
+            sw += wij
+            sp += p[j] * wij
+            srx += rho[j] * dx * wij
+            sry += rho[j] * dy * wij
+            svx += vx[j] * wij
+            svy += vy[j] * wij
+            sdx += dx * wij
+            sdy += dy * wij
+    if sw > 0.0:
+        p_out[i] = (sp + (gx - acc_x[i]) * srx + (gy - acc_y[i]) * sry) / sw
+        w = omega[i]
+        vex_out[i] = 2.0 * vx[i] - svx / sw + w * sdy / sw
+        vey_out[i] = 2.0 * vy[i] - svy / sw - w * sdx / sw
+    else:
+        p_out[i] = 0.0
+        vex_out[i] = vx[i]
+        vey_out[i] = vy[i]
+
+
+def extrapolate_solids(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cell, start, ncx,
+                       ncy, params, p_out, vex_out, vey_out):
+    """Adami, Hu & Adams (2012) wall/solid values; see kernels.cpu.extrapolate_solids."""
+    n = x.shape[0]
+    if n == 0:
+        return
+    call = _Call()
+    ins = [call.inp(a) for a in (x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cell, start)]
+    outs = [call.out(a) for a in (p_out, vex_out, vey_out)]
+    _extrapolate_solids_k[_blocks(n), TPB](*ins, int(ncx), int(ncy), call.inp(params), *outs)
+    call.done()
+
+
+# -- SPS stress ------------------------------------------------------------------------------
+@cuda.jit(**_ker_opts)
+def _velocity_gradient_sps_k(x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, ncy, params,
+                             txx, txy, tyy):
+    i = cuda.grid(1)
+    if i >= x.shape[0]:
+        return
+    h = params[P_H]
+    support2 = 4.0 * h * h
+    txx[i] = 0.0
+    txy[i] = 0.0
+    tyy[i] = 0.0
+    if kind[i] != FLUID or own[i] == 0:
+        return
+    dudx = 0.0
+    dudy = 0.0
+    dvdx = 0.0
+    dvdy = 0.0
+    c = cell[i]
+    cx = c % ncx
+    cy = c // ncx
+    for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
+        for kx in range(max(cx - 1, 0), min(cx + 2, ncx)):
+            cc = ky * ncx + kx
+            for j in range(start[cc], start[cc + 1]):
+                if j == i:
+                    continue
+                dx = x[i] - x[j]
+                dy = y[i] - y[j]
+                r2 = dx * dx + dy * dy
+                if r2 >= support2:
+                    continue
+                f = f_kernel(math.sqrt(r2), h)
+                vol = mass[j] / rho[j]
+                du = vx[j] - vx[i]
+                dv = vy[j] - vy[i]
+                dudx += vol * du * f * dx
+                dudy += vol * du * f * dy
+                dvdx += vol * dv * f * dx
+                dvdy += vol * dv * f * dy
+    sxx = dudx
+    syy = dvdy
+    sxy = 0.5 * (dudy + dvdx)
+    a, b, d = sps_stress(sxx, sxy, syy, rho[i], params[P_CS_DP2], params[P_CI_DP2])
+    txx[i] = a
+    txy[i] = b
+    tyy[i] = d
+
+
+def velocity_gradient_sps(x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, ncy, params,
+                          txx, txy, tyy):
+    """SPS stress of each owned fluid particle; see kernels.cpu.velocity_gradient_sps."""
+    n = x.shape[0]
+    if n == 0:
+        return
+    call = _Call()
+    ins = [call.inp(a) for a in (x, y, vx, vy, rho, mass, kind, own, cell, start)]
+    outs = [call.out(a) for a in (txx, txy, tyy)]
+    _velocity_gradient_sps_k[_blocks(n), TPB](*ins, int(ncx), int(ncy), call.inp(params), *outs)
+    call.done()
+
+
+# -- momentum and continuity -----------------------------------------------------------------
+@functools.lru_cache(maxsize=None)
+def _fluid_rates_kernel(flags):
+    """_fluid_rates_k with the active terms as compile-time constants (DESIGN.md: specialise
+    what a scene uses; fewer registers a thread). One compilation per flags value."""
+    use_diff = (flags & DENSITY_DIFFUSION) != 0
+    use_hydro = (flags & HYDROSTATIC_DIFFUSION) != 0
+    use_sps = (flags & SPS) != 0
+    use_shift = (flags & SHIFTING) != 0
+    lo_shao = (flags & LO_SHAO) != 0
+
+    @cuda.jit(**_spec_opts)
+    def _fluid_rates_k(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, start, ncx, ncy,
+                       params, _flags, txx, txy, tyy, ax, ay, drho, gcx, gcy, vsig):
+        """kernels.cpu.fluid_rates + _pair_sums in one pass, in the same order.
+
+        The CPU gathers the accepted neighbours into a buffer of NB_CAP and sums each full buffer
+        separately (a = a + sum of the chunk); this loop folds its running sums at the same counts,
+        so the additions happen in the same order. (One pass suits the GPU: no per-thread buffer.)
+        """
+        i = cuda.grid(1)
+        if i >= x.shape[0]:
+            return
+        if own[i] == 0:
+            ax[i] = 0.0
+            ay[i] = 0.0
+            drho[i] = 0.0
+            vsig[i] = 0.0
+            gcx[i] = 0.0
+            gcy[i] = 0.0
+            return
+        h = params[P_H]
+        inv_h = 1.0 / h
+        fk = -5.0 * _ALPHA_2D / (h * h * h * h)
+        nu = params[P_NU]
+        eta2 = params[P_ETA2]
+        c0 = params[P_C0]
+        delta_h_c0 = params[P_DELTA] * h * c0
+        gx = params[P_GX]
+        gy = params[P_GY]
+        inv_c02 = 1.0 / (c0 * c0)
+        support2 = 4.0 * h * h
+        fluid_i = kind[i] == FLUID
+        xi = x[i]
+        yi = y[i]
+        rhoi = rho[i]
+        inv_rhoi = 1.0 / rhoi
+        pi = p[i]
+        # viscous velocities: the fluid's own, or a solid's no-slip (extrapolated) one
+        vvxi = vx[i] if fluid_i else vex[i]
+        vvyi = vy[i] if fluid_i else vey[i]
+        vxi = vx[i]
+        vyi = vy[i]
+        fli = 1.0 if fluid_i else 0.0
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        a4 = 0.0
+        vs = 0.0
+        axi = 0.0
+        ayi = 0.0
+        dri = 0.0
+        gxi = 0.0
+        gyi = 0.0
+        m = 0
+        c = cell[i]
+        cx = c % ncx
+        cy = c // ncx
+        kx0 = max(cx - 1, 0)
+        kx1 = min(cx + 1, ncx - 1)
+        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            row = ky * ncx
+            for j in range(start[row + kx0], start[row + kx1 + 1]):
+                dx = xi - x[j]
+                dy = yi - y[j]
+                if dx * dx + dy * dy >= support2 or j == i:
+                    continue
+                fluid_j = kind[j] == FLUID
+                if not fluid_i and not fluid_j:
+                    continue
+                r2 = dx * dx + dy * dy
+                r = math.sqrt(r2)
+                f = wendland_f_q(r * inv_h, fk)
+                inv_r2e = 1.0 / (r2 + eta2)
+                mj = mass[j]
+                rhoj = rho[j]
+                volj = vol[j]
+                uvx = vvxi - (vx[j] if fluid_j else vex[j])
+                uvy = vvyi - (vy[j] if fluid_j else vey[j])
+                vdx = uvx * dx + uvy * dy
+                pt = pressure_term(volj, pi, p[j], inv_rhoi, f)
+                if lo_shao:
+                    lt = laminar_term(mj, nu, rhoi, rhoj, f, r2 * inv_r2e)
+                    axi += pt * dx + lt * uvx
+                    ayi += pt * dy + lt * uvy
+                else:
+                    ct = central_viscous_term(mj, nu, rhoi, rhoj, f, inv_r2e, vdx)
+                    axi += (pt + ct) * dx
+                    ayi += (pt + ct) * dy
+                # continuity with the solid's own (not the mirrored) velocity; unused for solid rows
+                dri += mj * ((vxi - vx[j]) * dx + (vyi - vy[j]) * dy) * f
+                ff = fli * (1.0 if fluid_j else 0.0)  # fluid-fluid pair
+                if use_diff:
+                    drr = rhoi - rhoj
+                    if use_hydro:
+                        drr -= (gx * dx + gy * dy) * rhoi * inv_c02
+                    dri += ff * diffusion_term(volj, drr, f, r2 * inv_r2e, delta_h_c0)
+                if use_sps:
+                    ri2 = inv_rhoi * inv_rhoi
+                    rj2 = 1.0 / (rhoj * rhoj)
+                    sxx = txx[i] * ri2 + txx[j] * rj2
+                    sxy = txy[i] * ri2 + txy[j] * rj2
+                    syy = tyy[i] * ri2 + tyy[j] * rj2
+                    axi += ff * mj * (sxx * dx + sxy * dy) * f
+                    ayi += ff * mj * (sxy * dx + syy * dy) * f
+                if use_shift:
+                    gxi += volj * f * dx
+                    gyi += volj * f * dy
+                s_ = abs(h * vdx * inv_r2e)
+                if s_ > vs:
+                    vs = s_
+                m += 1
+                if m == NB_CAP:
+                    a0 += axi
+                    a1 += ayi
+                    a2 += dri
+                    a3 += gxi
+                    a4 += gyi
+                    axi = 0.0
+                    ayi = 0.0
+                    dri = 0.0
+                    gxi = 0.0
+                    gyi = 0.0
+                    m = 0
+        ax[i] = a0 + axi
+        ay[i] = a1 + ayi
+        drho[i] = a2 + dri
+        gcx[i] = a3 + gxi
+        gcy[i] = a4 + gyi
+        vsig[i] = vs
+
+    return _fluid_rates_k
+
+
+def fluid_rates(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, start, ncx, ncy,
+                params, flags, txx, txy, tyy, ax, ay, drho, gcx, gcy, vsig):
+    """Momentum and continuity rates of owned particles; see kernels.cpu.fluid_rates."""
+    n = x.shape[0]
+    if n == 0:
+        return
+    call = _Call()
+    ins = [call.inp(a) for a in (x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, start)]
+    mid = [call.inp(a) for a in (txx, txy, tyy)]
+    o_ax, o_ay, o_dr = call.out(ax), call.out(ay), call.out(drho)
+    o_gx, o_gy, o_vs = call.out(gcx), call.out(gcy), call.out(vsig)
+    kernel = _fluid_rates_kernel(int(flags))
+    kernel[_blocks(n), TPB](*ins, int(ncx), int(ncy), call.inp(params), int(flags), *mid,
+                            o_ax, o_ay, o_dr, o_gx, o_gy, o_vs)
+    call.done()
+
+
+# -- float32 option --------------------------------------------------------------------------
+_wide = np.float64  # a float32 load widened to float64 (a cast in the kernel)
+
+
+@cuda.jit(**_ker_opts)
+def _cell_ref_k(x, y, start, ncell, refx, refy):
+    """ref_c = position of the first particle of cell c (float64; empty cells: 0, never read)."""
+    c = cuda.grid(1)
+    if c >= ncell:
+        return
+    s = start[c]
+    if s < start[c + 1]:
+        refx[c] = x[s]
+        refy[c] = y[s]
+    else:
+        refx[c] = 0.0
+        refy[c] = 0.0
+
+
+@cuda.jit(**_ker_opts)
+def _rel_f32_k(x, y, rho, cell, refx, refy, params, xr, yr, rhor):
+    """Offsets from the cell reference and from rho0, rounded to float32."""
+    i = cuda.grid(1)
+    if i >= x.shape[0]:
+        return
+    rho0 = params[P_RHO0]
+    c = cell[i]
+    xr[i] = x[i] - refx[c]
+    yr[i] = y[i] - refy[c]
+    rhor[i] = rho[i] - rho0
+
+
+@cuda.jit(**_ker_opts)
+def _to_f32_k(src, dst):
+    i = cuda.grid(1)
+    if i < src.shape[0]:
+        dst[i] = src[i]
+
+
+@functools.lru_cache(maxsize=None)
+def _fluid_rates_f32_kernel(flags):
+    """_fluid_rates_f32_k with the active terms as compile-time constants (DESIGN.md: specialise
+    what a scene uses; fewer registers a thread). One compilation per flags value."""
+    use_diff = (flags & DENSITY_DIFFUSION) != 0
+    use_hydro = (flags & HYDROSTATIC_DIFFUSION) != 0
+    use_sps = (flags & SPS) != 0
+    use_shift = (flags & SHIFTING) != 0
+    lo_shao = (flags & LO_SHAO) != 0
+
+    @cuda.jit(**_spec_opts)
+    def _fluid_rates_f32_k(xr, yr, refx, refy, vx, vy, vex, vey, rhor, p, mass, vol, kind, own,
+                           cell, start, ncx, ncy, params, _flags, txx, txy, tyy, ax, ay, drho, gcx,
+                           gcy, vsig):
+        """_fluid_rates_k from float32 fields: x = ref_cell + xr, rho = rho0 + rhor (module doc).
+
+        The same statements; every float32 load is widened to float64 at once, and the neighbour
+        row is walked cell by cell (the order of the row range) so that the offset between the two
+        cells' reference points is formed once a cell. Sums are not split at NB_CAP.
+        """
+        i = cuda.grid(1)
+        if i >= xr.shape[0]:
+            return
+        if own[i] == 0:
+            ax[i] = 0.0
+            ay[i] = 0.0
+            drho[i] = 0.0
+            vsig[i] = 0.0
+            gcx[i] = 0.0
+            gcy[i] = 0.0
+            return
+        h = params[P_H]
+        inv_h = 1.0 / h
+        fk = -5.0 * _ALPHA_2D / (h * h * h * h)
+        nu = params[P_NU]
+        eta2 = params[P_ETA2]
+        rho0 = params[P_RHO0]
+        c0 = params[P_C0]
+        delta_h_c0 = params[P_DELTA] * h * c0
+        gx = params[P_GX]
+        gy = params[P_GY]
+        inv_c02 = 1.0 / (c0 * c0)
+        support2 = 4.0 * h * h
+        fluid_i = kind[i] == FLUID
+        c = cell[i]
+        rxi = refx[c]
+        ryi = refy[c]
+        xi = _wide(xr[i])
+        yi = _wide(yr[i])
+        rri = _wide(rhor[i])
+        rhoi = rho0 + rri
+        inv_rhoi = 1.0 / rhoi
+        pi = _wide(p[i])
+        vvxi = _wide(vx[i]) if fluid_i else _wide(vex[i])
+        vvyi = _wide(vy[i]) if fluid_i else _wide(vey[i])
+        vxi = _wide(vx[i])
+        vyi = _wide(vy[i])
+        fli = 1.0 if fluid_i else 0.0
+        axi = 0.0
+        ayi = 0.0
+        dri = 0.0
+        gxi = 0.0
+        gyi = 0.0
+        vs = 0.0
+        cx = c % ncx
+        cy = c // ncx
+        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            for kx in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                cc = ky * ncx + kx
+                j0 = start[cc]
+                j1 = start[cc + 1]
+                if j0 == j1:
+                    continue
+                ox = rxi - refx[cc] + xi
+                oy = ryi - refy[cc] + yi
+                for j in range(j0, j1):
+                    dx = ox - _wide(xr[j])
+                    dy = oy - _wide(yr[j])
+                    r2 = dx * dx + dy * dy
+                    if r2 >= support2 or j == i:
+                        continue
+                    fluid_j = kind[j] == FLUID
+                    if not fluid_i and not fluid_j:
+                        continue
+                    r = math.sqrt(r2)
+                    f = wendland_f_q(r * inv_h, fk)
+                    inv_r2e = 1.0 / (r2 + eta2)
+                    mj = _wide(mass[j])
+                    rrj = _wide(rhor[j])
+                    rhoj = rho0 + rrj
+                    volj = _wide(vol[j])
+                    uvx = vvxi - (_wide(vx[j]) if fluid_j else _wide(vex[j]))
+                    uvy = vvyi - (_wide(vy[j]) if fluid_j else _wide(vey[j]))
+                    vdx = uvx * dx + uvy * dy
+                    pt = pressure_term(volj, pi, _wide(p[j]), inv_rhoi, f)
+                    if lo_shao:
+                        lt = laminar_term(mj, nu, rhoi, rhoj, f, r2 * inv_r2e)
+                        axi += pt * dx + lt * uvx
+                        ayi += pt * dy + lt * uvy
+                    else:
+                        ct = central_viscous_term(mj, nu, rhoi, rhoj, f, inv_r2e, vdx)
+                        axi += (pt + ct) * dx
+                        ayi += (pt + ct) * dy
+                    dri += mj * ((vxi - _wide(vx[j])) * dx + (vyi - _wide(vy[j])) * dy) * f
+                    ff = fli * (1.0 if fluid_j else 0.0)
+                    if use_diff:
+                        drr = rri - rrj
+                        if use_hydro:
+                            drr -= (gx * dx + gy * dy) * rhoi * inv_c02
+                        dri += ff * diffusion_term(volj, drr, f, r2 * inv_r2e, delta_h_c0)
+                    if use_sps:
+                        ri2 = inv_rhoi * inv_rhoi
+                        rj2 = 1.0 / (rhoj * rhoj)
+                        sxx = txx[i] * ri2 + txx[j] * rj2
+                        sxy = txy[i] * ri2 + txy[j] * rj2
+                        syy = tyy[i] * ri2 + tyy[j] * rj2
+                        axi += ff * mj * (sxx * dx + sxy * dy) * f
+                        ayi += ff * mj * (sxy * dx + syy * dy) * f
+                    if use_shift:
+                        gxi += volj * f * dx
+                        gyi += volj * f * dy
+                    s_ = abs(h * vdx * inv_r2e)
+                    if s_ > vs:
+                        vs = s_
+        ax[i] = axi
+        ay[i] = ayi
+        drho[i] = dri
+        gcx[i] = gxi
+        gcy[i] = gyi
+        vsig[i] = vs
+
+    return _fluid_rates_f32_k
+
+
+def _f32(a):
+    """A float32 device copy of a float array (host: cast then copy, half the bytes)."""
+    if is_device_array(a):
+        d = to_device(a)
+        if d.dtype == np.float32:
+            return d
+        out = cuda.device_array(d.shape, np.float32)
+        if d.shape[0]:
+            _to_f32_k[_blocks(d.shape[0]), TPB](d, out)
+        return out
+    return cuda.to_device(np.ascontiguousarray(a, dtype=np.float32))
+
+
+def fluid_rates_f32(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, start, ncx, ncy,
+                    params, flags, txx, txy, tyy, ax, ay, drho, gcx, gcy, vsig):
+    """fluid_rates (same arguments, float64 results) evaluated from float32 particle fields.
+
+    Positions go in as float32 offsets from a float64 reference point per cell and densities as
+    float32 offsets from rho0, so pair separations and density differences keep float32
+    precision relative to the cell and to the density fluctuation, not to the box and rho0.
+    """
+    n = x.shape[0]
+    if n == 0:
+        return
+    ncell = int(ncx) * int(ncy)
+    call = _Call()
+    d_x, d_y, d_rho = call.inp(x), call.inp(y), call.inp(rho)
+    d_cell, d_start = call.inp(cell), call.inp(start)
+    d_par = call.inp(params)
+    refx = cuda.device_array(ncell, np.float64)
+    refy = cuda.device_array(ncell, np.float64)
+    _cell_ref_k[_blocks(ncell), TPB](d_x, d_y, d_start, ncell, refx, refy)
+    xr = cuda.device_array(n, np.float32)
+    yr = cuda.device_array(n, np.float32)
+    rhor = cuda.device_array(n, np.float32)
+    _rel_f32_k[_blocks(n), TPB](d_x, d_y, d_rho, d_cell, refx, refy, d_par, xr, yr, rhor)
+    f32 = [_f32(a) for a in (vx, vy, vex, vey)]
+    f32b = [_f32(a) for a in (p, mass, vol)]
+    mid = [call.inp(a) for a in (txx, txy, tyy)]
+    o_ax, o_ay, o_dr = call.out(ax), call.out(ay), call.out(drho)
+    o_gx, o_gy, o_vs = call.out(gcx), call.out(gcy), call.out(vsig)
+    kernel = _fluid_rates_f32_kernel(int(flags))
+    kernel[_blocks(n), TPB](xr, yr, refx, refy, *f32, rhor, *f32b, call.inp(kind), call.inp(own),
+                            d_cell, d_start, int(ncx), int(ncy), d_par, int(flags), *mid,
+                            o_ax, o_ay, o_dr, o_gx, o_gy, o_vs)
+    call.done()
+
+
+PRECISIONS = ("float64", "float32")
+_namespaces = {}
+
+
+def for_precision(precision="float64"):
+    """The kernel namespace for a precision: this module for float64; for float32 the same names
+    with fluid_rates replaced by fluid_rates_f32 (the other kernels stay float64: they are a
+    small share of the work)."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    if precision == "float64":
+        return _this_module()
+    ns = _namespaces.get(precision)
+    if ns is None:
+        mod = _this_module()
+        names = [k for k in dir(mod) if not k.startswith("__")]
+        ns = _pytypes.SimpleNamespace(**{k: getattr(mod, k) for k in names})
+        ns.fluid_rates = fluid_rates_f32
+        ns.precision = precision
+        _namespaces[precision] = ns
+    return ns
+
+
+def _this_module():
+    import sys
+
+    return sys.modules[__name__]
+
+
+precision = "float64"
