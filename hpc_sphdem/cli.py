@@ -26,7 +26,11 @@ def _run(args) -> int:
     comm = MPI.COMM_WORLD
     if args.resume:
         st = simulation.read_status(out)
-        if st and st.get("state") == "done":
+        st = st or {}
+        ms = cfg["time"]["max_steps"]
+        # a run stopped by time.max_steps continues when resumed with a larger (or no) limit
+        more = st.get("end") == "max_steps" and (ms is None or ms > int(st.get("step") or 0))
+        if st.get("state") == "done" and not more:
             if comm.Get_rank() == 0:
                 print(f"{out}: already done, nothing to do")
             return 0
@@ -81,7 +85,10 @@ def main(argv=None) -> int:
     try:
         return int(args.func(args) or 0)
     except ConfigError as e:
-        sys.stderr.write(f"error: {e}\n")
+        # a scene error found at build time is raised on every rank: say it once
+        mpi = sys.modules.get("mpi4py.MPI")
+        if mpi is None or not mpi.Is_initialized() or mpi.COMM_WORLD.Get_rank() == 0:
+            sys.stderr.write(f"error: {e}\n")
         return 2
     except KeyboardInterrupt:
         return 130

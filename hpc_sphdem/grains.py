@@ -106,11 +106,17 @@ class GrainSet:
         by = a["by"][g]
         rx = c * bx - s * by
         ry = s * bx + c * by
-        a["x"][g] = self.pos[b, 0] + rx
+        xg = self.pos[b, 0] + rx
+        if self.period_x > 0:
+            # the image nearest the particle's current place, NOT wrapped: a particle stays on its
+            # rank until the migration at the end of the step, and a rank's halo finds the
+            # neighbours of an owned particle only where it is (a mid-step wrap across the
+            # periodic seam would cut it off from them on a multi-rank run)
+            xg -= self.period_x * np.round((xg - a["x"][g]) / self.period_x)
+        a["x"][g] = xg
         a["y"][g] = self.pos[b, 1] + ry
         a["vx"][g] = self.vel[b, 0] - self.omega[b] * ry
         a["vy"][g] = self.vel[b, 1] + self.omega[b] * rx
-        solver.domain.wrap(a["x"])
 
     # -- forces -----------------------------------------------------------------------------
     def absorb(self, solver, rates, commit=False, dt_hist=0.0):

@@ -118,7 +118,9 @@ class Solver:
         self.flags = self.phys.flags(self.k)
         self.timers = timers if timers is not None else {}
         x0, x1, _, _ = scene.box
-        self.halo_width = 2.0 * self.phys.h + scene.contact_range
+        # + a quarter dp: in the half step a particle may stray v dt/2 outside its slab and must
+        # still find every neighbour inside its support
+        self.halo_width = 2.0 * self.phys.h + scene.contact_range + 0.25 * scene.dp
         self.domain = SlabDomain(self.comm, x0, x1, scene.periodic_x, self.halo_width)
         self.n_walls = len(scene.walls)
         self.wall_vel = np.array([w.velocity for w in scene.walls], dtype=float).reshape(-1, 2)
@@ -329,7 +331,8 @@ class Solver:
         a["vy"][fluid] = vy_n[fluid] + hd * (r0.ay[fluid] + g[1])
         if self.grains is not None:
             self.grains.half_step(self, hd)
-        self.domain.wrap(a["x"])
+        # no wrap here: an owned particle that crossed the periodic seam in the half step must
+        # stay next to its neighbours on this rank (the halo sends it shifted); migrate() wraps
         r = self.evaluate(self.t + hd)
         self.half_rates = r
         if self.grains is not None:
@@ -354,12 +357,16 @@ class Solver:
         self.t += dt
         self.step += 1
         self.rates = None
-        fields = self.domain.migrate(self.p.a)
+        # the solids' extrapolated pressure (snapshot field "p") travels with its particles
+        fields = self.domain.migrate(dict(self.p.a, p_solid=self.p_solid))
+        self.p_solid = fields.pop("p_solid")
         self.p.replace(fields)
         rb = self.cfg["backend"]["rebalance_every"]
         if rb and self.step % rb == 0 and self.domain.size > 1:
             if self.domain.rebalance(self.p.x):
-                self.p.replace(self.domain.migrate(self.p.a))
+                fields = self.domain.migrate(dict(self.p.a, p_solid=self.p_solid))
+                self.p_solid = fields.pop("p_solid")
+                self.p.replace(fields)
         return dt
 
     def last_rates(self):

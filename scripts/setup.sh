@@ -215,6 +215,7 @@ $ROOT_LINE
 export OMPI_MCA_rmaps_base_oversubscribe=1                          # = --oversubscribe (more ranks than cores)
 $VADER_LINE
 export NUMBA_CACHE_DIR="$STACK/numba_cache"
+export OMP_WAIT_POLICY=\${OMP_WAIT_POLICY:-PASSIVE}   # numba omp threads must not spin in barriers on a shared node
 EOF
 mv "$STACK/env.sh.tmp" "$STACK/env.sh"
 stamp "wrote $STACK/env.sh"

@@ -15,6 +15,7 @@ else
   echo "[test] note: .stack/env.sh not found (run 'bash scripts/setup.sh'); using $(command -v python || echo 'no python')" >&2
 fi
 export NUMBA_NUM_THREADS=${NUMBA_NUM_THREADS:-2}
+export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 export PYTEST_TIMEOUT=${PYTEST_TIMEOUT:-1200}   # pytest-timeout's per-test default: no hung CI run
 
 # Test paths given on the command line replace the default `tests` (else pytest would run both).

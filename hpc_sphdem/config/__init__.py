@@ -147,6 +147,10 @@ def load_yaml(path) -> dict:
             data = yaml.safe_load(fh)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not a text (UTF-8) file ({e.reason} at byte {e.start})") from None
+    except OSError as e:  # a directory, no permission, ...
+        raise ConfigError(f"{path}: cannot read ({e.strerror or e})") from None
     except yaml.YAMLError as e:
         msg = str(e).replace("\n", " ")
         raise ConfigError(f"{path}: not valid YAML ({msg})") from None

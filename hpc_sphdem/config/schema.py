@@ -13,6 +13,15 @@ from typing import Any
 class ConfigError(ValueError):
     """Bad scene or campaign input; the message is one line naming the key and what is allowed."""
 
+    def __init__(self, msg="", *args):
+        # messages quote user input (keys, values, --set text): keep them on one line
+        super().__init__(str(msg).translate(_ONE_LINE), *args)
+
+
+# every character str.splitlines() breaks at, escaped
+_ONE_LINE = {ord(c): c.encode("unicode_escape").decode() for c in
+             "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"}
+
 
 _MISSING = object()
 
@@ -48,7 +57,11 @@ class Spec:
         if self.kind == "float":
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 value = _coerce_number(key, value, self)
-            value = float(value)
+            try:
+                value = float(value)
+            except OverflowError:  # an integer too large for a float
+                raise ConfigError(f"{key}: must be {self.allowed()} and finite, got an integer "
+                                  f"of {len(str(value))} digits") from None
             if not math.isfinite(value):
                 raise ConfigError(f"{key}: must be {self.allowed()} and finite, got {value!r}")
         elif self.kind == "int":

@@ -196,7 +196,9 @@ class collision:
     PARAMS = Section({
         "R": F(1.0e-3, 0.0, lo_open=True),
         "density": F(2650.0, 0.0, lo_open=True, doc="grain density [kg/m^3] (mass = density x area)"),
-        "speed": F(0.1, 0.0, lo_open=True, doc="approach speed of each grain [m/s]"),
+        "speed": F(0.02, 0.0, lo_open=True,
+                   doc="approach speed of each grain [m/s]; the peak overlap must stay below the "
+                       "clump-sphere diameter dp (0.1 m/s overlaps ~1.1 dp at n = 20)"),
         "gap_over_R": F(0.05, 0.0, 10.0, lo_open=True, doc="initial surface gap / R"),
         "shape": SHAPE,
         "t_default": F(None, 0.0, lo_open=True, nullable=True),
