@@ -197,6 +197,7 @@ class Simulation:
             self.run_file.flush()
         hdf5.write_checkpoint(self.path("checkpoint.h5"), self.comm, dict(s.p.a), meta, rep)
         self.last_checkpoint_wall = time.time()
+        write_status(self.out_dir, self.comm, "running", step=s.step, t=s.t)  # progress for `status`
 
     def restore(self):
         path = self.path("checkpoint.h5")
@@ -294,13 +295,18 @@ class Simulation:
                         break
                 self._maybe_snapshot(snaps)
                 now = time.time()
-                sig = self.stop_signal
+                # collective decisions: every rank must agree to stop or to checkpoint (each rank's
+                # own clock would let one rank enter the collective HDF5 write alone: deadlock)
+                flags = np.array([self.stop_signal,
+                                  int(bool(out) and now - self.last_checkpoint_wall > ocfg["checkpoint_every_s"])],
+                                 dtype=np.int64)
                 if comm.Get_size() > 1:
-                    sig = comm.allreduce(sig, op=MPI.MAX)
+                    comm.Allreduce(MPI.IN_PLACE, flags, op=MPI.MAX)
+                sig, want_checkpoint = int(flags[0]), bool(flags[1])
                 if sig:
                     state, reason = "timeout", f"signal {sig} at step {self.step}"
                     break
-                if out and now - self.last_checkpoint_wall > ocfg["checkpoint_every_s"]:
+                if want_checkpoint:
                     self.checkpoint()
                 if ocfg["progress_every_s"] and now - last_progress > ocfg["progress_every_s"]:
                     last_progress = now

@@ -1,0 +1,243 @@
+"""Aggregation: every finished job's run.h5 -> one summary row (steady-state means +- standard
+errors) -> summary.csv, summary.h5, the paper's figures (PNG) and index.html.
+
+A job contributes exactly one row, keyed by its id (the campaign index has each id once), however
+many attempts it took; jobs that are not done are listed as skipped with their state.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from . import jobs as J
+from . import states as S
+
+QUANTITIES = ("mu_r_wall", "mu_r_bulk", "stress_fluid", "stress_hydro", "stress_contact",
+              "stress_reynolds_grain", "stress_reynolds_fluid", "omega_star")
+CASE_FIELDS = ("phi_nominal", "phi_realised", "Re_p", "density_ratio", "Ba", "gamma_dot",
+               "shape", "AR", "CV", "end_reason")
+PROFILE_KEYS = ("z", "phi", "u_fluid", "u_grain")
+PAIR_KEYS = ("theta_deg", "g")
+
+
+@dataclass
+class Record:
+    """One finished job: its summary row plus the arrays the figures need."""
+    row: dict
+    profiles: dict = field(default_factory=dict)
+    pair: dict = field(default_factory=dict)
+    series: dict = field(default_factory=dict)
+
+
+@dataclass
+class Report:
+    out: Path
+    rows: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)        # (id, label, state, reason)
+    figures: list = field(default_factory=list)        # (file, title, caption)
+    figures_skipped: list = field(default_factory=list)  # (name, reason)
+    files: list = field(default_factory=list)
+
+
+def _py(v: Any) -> Any:
+    if isinstance(v, bytes):
+        return v.decode(errors="replace")
+    if isinstance(v, np.ndarray):
+        if v.shape == ():
+            return _py(v[()])
+        if v.size == 1:
+            return _py(v.reshape(-1)[0])
+        return v
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def read_run(path: Path, rec: dict) -> Record:
+    import h5py
+    row: dict[str, Any] = {"id": rec["id"], "label": rec.get("label", "")}
+    derived = rec.get("derived") or {}
+    with h5py.File(path, "r") as f:
+        row["scene"] = _py(f.attrs.get("scene", rec.get("scene")))
+        row["hash"] = _py(f.attrs.get("hash", rec.get("hash")))
+        summ = f.get("diagnostics/summary")
+        attrs = {k: _py(v) for k, v in summ.attrs.items()} if summ is not None else {}
+        stats = "solver" if summ is not None else None
+        for k in CASE_FIELDS:
+            v = attrs.get(k)
+            if v is None:
+                v = derived.get(k)
+            if v is None and k == "phi_nominal":
+                v = derived.get("phi_nominal")
+            row[k] = v
+        ts = f.get("timeseries")
+        series = {}
+        if ts is not None:
+            for name in ts:
+                try:
+                    series[name] = np.asarray(ts[name][...], dtype=float)
+                except (TypeError, ValueError):
+                    continue
+        for q in QUANTITIES:
+            m, s = attrs.get(f"{q}_mean"), attrs.get(f"{q}_sem")
+            if m is None and q in series and series[q].size >= 4:
+                m, s = steady_mean_sem(series[q])
+                stats = stats or "timeseries (last half, batch means)"
+            row[f"{q}_mean"] = m
+            row[f"{q}_sem"] = s
+        row["stats"] = stats
+        profiles, pair = {}, {}
+        g = f.get("diagnostics/profiles")
+        if g is not None:
+            for k in PROFILE_KEYS:
+                if k in g:
+                    profiles[k] = np.asarray(g[k][...], dtype=float)
+        g = f.get("diagnostics/pair")
+        if g is not None:
+            for k in PAIR_KEYS:
+                if k in g:
+                    pair[k] = np.asarray(g[k][...], dtype=float)
+    for k, v in (rec.get("check") or {}).items():
+        row[f"{k}_expected"] = v
+    if derived.get("Ba") is not None:
+        row["Ba_campaign"] = derived["Ba"]
+    row["repeat"] = rec.get("repeat")
+    return Record(row=row, profiles=profiles, pair=pair,
+                  series={k: v for k, v in series.items() if k in ("t", "mu_r_wall", "mu_r_bulk")})
+
+
+def steady_mean_sem(x: np.ndarray, batches: int = 10) -> tuple[float, float]:
+    """Mean and standard error over the last half of a series (batch means)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    tail = x[len(x) // 2:]
+    if tail.size == 0:
+        return math.nan, math.nan
+    nb = min(batches, tail.size)
+    means = np.array([b.mean() for b in np.array_split(tail, nb)])
+    sem = float(means.std(ddof=1) / math.sqrt(nb)) if nb > 1 else math.nan
+    return float(tail.mean()), sem
+
+
+def columns(rows: list[dict]) -> list[str]:
+    first = ["id", "label", "scene", "hash", *CASE_FIELDS]
+    qs = [f"{q}_{s}" for q in QUANTITIES for s in ("mean", "sem")]
+    rest = sorted({k for r in rows for k in r} - set(first) - set(qs))
+    return first + qs + rest
+
+
+def write_csv(path: Path, rows: list[dict], cols: list[str]) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow(["" if r.get(c) is None else _csv(r.get(c)) for c in cols])
+
+
+def _csv(v: Any) -> Any:
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else "nan"
+    return v
+
+
+def write_h5(path: Path, rows: list[dict], cols: list[str], campaign: str, skipped: list) -> None:
+    import h5py
+    tmp = path.with_name(f".{path.name}.tmp")
+    with h5py.File(tmp, "w") as f:
+        f.attrs["campaign"] = campaign
+        f.attrs["n_rows"] = len(rows)
+        g = f.create_group("summary")
+        for c in cols:
+            vals = [r.get(c) for r in rows]
+            if all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in vals):
+                g.create_dataset(c, data=np.array([math.nan if v is None else float(v) for v in vals],
+                                                  dtype=float))
+            else:
+                g.create_dataset(c, data=np.array(["" if v is None else str(v) for v in vals],
+                                                  dtype=h5py.string_dtype()))
+        sk = f.create_group("skipped")
+        sk.create_dataset("id", data=np.array([s[0] for s in skipped], dtype=h5py.string_dtype()))
+        sk.create_dataset("state", data=np.array([s[2] for s in skipped], dtype=h5py.string_dtype()))
+        sk.create_dataset("reason", data=np.array([s[3] or "" for s in skipped], dtype=h5py.string_dtype()))
+    tmp.replace(path)
+
+
+def group_repeats(rows: list[dict]) -> list[dict]:
+    """Combine repeats (same case, different seeds): mean of the means, SEM across seeds."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        key = tuple(r.get(k) for k in ("scene", *CASE_FIELDS[:-1]) if k != "phi_realised")
+        groups.setdefault(key, []).append(r)
+    out = []
+    for members in groups.values():
+        base = {k: members[0].get(k) for k in ("scene", *CASE_FIELDS[:-1])}
+        base["n_repeats"] = len(members)
+        base["ids"] = " ".join(m["id"] for m in members)
+        for q in QUANTITIES:
+            vals = np.array([m.get(f"{q}_mean") for m in members if m.get(f"{q}_mean") is not None],
+                            dtype=float)
+            if vals.size:
+                base[f"{q}_mean"] = float(vals.mean())
+                base[f"{q}_sem"] = float(vals.std(ddof=1) / math.sqrt(vals.size)) if vals.size > 1 \
+                    else members[0].get(f"{q}_sem")
+        out.append(base)
+    return out
+
+
+def aggregate(cdir: Path, index: dict, out: Path, say: Callable[[str], None] | None = print,
+              figures: bool = True) -> Report:
+    from . import figures as F
+    from . import html as H
+    say = say or (lambda s: None)
+    out.mkdir(parents=True, exist_ok=True)
+    rep = Report(out=out)
+    records_idx = index["jobs"]
+    views, note = S.collect(cdir, records_idx)
+    recs: list[Record] = []
+    seen = set()
+    for rec, v in zip(records_idx, views):
+        if rec["id"] in seen:      # an index never repeats an id; be defensive anyway
+            continue
+        seen.add(rec["id"])
+        h5 = cdir / rec["id"] / J.RUN_H5
+        if v.state != S.DONE:
+            rep.skipped.append((rec["id"], rec.get("label", ""), v.state, v.reason))
+            continue
+        if not h5.exists():
+            rep.skipped.append((rec["id"], rec.get("label", ""), "done", "no run.h5"))
+            continue
+        try:
+            recs.append(read_run(h5, rec))
+        except Exception as e:   # a damaged file must not stop the aggregate
+            rep.skipped.append((rec["id"], rec.get("label", ""), "done",
+                                f"unreadable run.h5 ({type(e).__name__}: {e})"))
+    rep.rows = [r.row for r in recs]
+    cols = columns(rep.rows)
+    write_csv(out / "summary.csv", rep.rows, cols)
+    write_h5(out / "summary.h5", rep.rows, cols, index.get("campaign", ""), rep.skipped)
+    rep.files += [out / "summary.csv", out / "summary.h5"]
+    if any(r.get("repeat") is not None for r in rep.rows):
+        grouped = group_repeats(rep.rows)
+        write_csv(out / "summary_by_case.csv", grouped, columns(grouped))
+        rep.files.append(out / "summary_by_case.csv")
+    if figures and recs:
+        rep.figures, rep.figures_skipped = F.make_all(recs, out)
+    elif figures:
+        rep.figures_skipped = [("all figures", "no finished job")]
+    H.write_index(out / "index.html", index.get("campaign", ""), rep, cols)
+    rep.files.append(out / "index.html")
+    say(f"aggregate {index.get('campaign', '')}: {len(rep.rows)} finished job(s) -> {out}"
+        + (f"; skipped {len(rep.skipped)} unfinished" if rep.skipped else ""))
+    for jid, label, state, reason in rep.skipped:
+        say(f"  skipped {jid} ({label}): {state}" + (f" - {reason}" if reason else ""))
+    say(f"  wrote summary.csv, summary.h5, {len(rep.figures)} figure(s) and {out / 'index.html'}")
+    for name, reason in rep.figures_skipped:
+        say(f"  figure {name} not written: {reason}")
+    if note:
+        say(f"  note: {note}")
+    return rep

@@ -1,0 +1,67 @@
+"""index.html of an aggregate: the summary table, the figures, and what was skipped."""
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+
+from .aggregate import QUANTITIES
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return "" if math.isnan(v) else f"{v:.4g}"
+    return html.escape(str(v))
+
+
+def write_index(path: Path, campaign: str, rep, cols: list[str]) -> None:
+    shown = ["id", "label", "phi_nominal", "phi_realised", "Re_p", "density_ratio", "Ba", "shape"]
+    shown = [c for c in shown if c in cols]
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'>",
+        f"<title>{html.escape(campaign)}: results</title>",
+        "<style>body{font-family:sans-serif;margin:1.5em}table{border-collapse:collapse;"
+        "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
+        "td.l,th.l{text-align:left}figure{display:inline-block;margin:8px;vertical-align:top}"
+        "img{max-width:560px}figcaption{font-size:12px}</style></head><body>",
+        f"<h1>Campaign {html.escape(campaign)}</h1>",
+        f"<p>{len(rep.rows)} finished job(s); steady-state means ± standard errors. "
+        f"Data: <a href='summary.csv'>summary.csv</a>, <a href='summary.h5'>summary.h5</a>.</p>",
+        "<h2>Summary</h2><table><tr>",
+    ]
+    for c in shown:
+        parts.append(f"<th class='l'>{html.escape(c)}</th>")
+    for q in QUANTITIES:
+        parts.append(f"<th>{html.escape(q)}</th>")
+    parts.append("</tr>")
+    for r in rep.rows:
+        parts.append("<tr>")
+        for c in shown:
+            parts.append(f"<td class='l'>{_cell(r.get(c))}</td>")
+        for q in QUANTITIES:
+            m, s = r.get(f"{q}_mean"), r.get(f"{q}_sem")
+            txt = _cell(m) + (f" ± {_cell(s)}" if _cell(s) else "") if _cell(m) else ""
+            parts.append(f"<td>{txt}</td>")
+        parts.append("</tr>")
+    parts.append("</table>")
+    if rep.skipped:
+        parts.append(f"<h2>Skipped ({len(rep.skipped)} unfinished)</h2><ul>")
+        for jid, label, state, reason in rep.skipped:
+            parts.append(f"<li><code>{html.escape(jid)}</code> {html.escape(label)}: "
+                         f"{html.escape(state)}{' – ' + html.escape(reason) if reason else ''}</li>")
+        parts.append("</ul>")
+    parts.append("<h2>Figures</h2>")
+    for fname, title in rep.figures:
+        parts.append(f"<figure><a href='{html.escape(fname)}'><img src='{html.escape(fname)}' "
+                     f"alt='{html.escape(title)}'></a><figcaption>{html.escape(title)}</figcaption></figure>")
+    if rep.figures_skipped:
+        parts.append("<h3>Figures not written</h3><ul>")
+        for fname, reason in rep.figures_skipped:
+            parts.append(f"<li>{html.escape(fname)}: {html.escape(reason)}</li>")
+        parts.append("</ul>")
+    parts.append("</body></html>\n")
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text("\n".join(parts))
+    tmp.replace(path)

@@ -1,0 +1,64 @@
+#!/bin/bash
+# hpc-sphdem campaign "table2", submission sub-0003: 10 job(s) as one Slurm array.
+# Rendered by `hpc-sphdem campaign submit` from slurm/gpu.sbatch.tmpl with profile "example-cluster".
+# Array task i runs the job named on line i+1 of the manifest. SIGUSR1 reaches this shell
+# 900 s before the time limit (Slurm may send it up to 60 s earlier); it is forwarded to
+# the run, which writes a checkpoint and exits 75 ("timeout, resumable"); `campaign resubmit`
+# continues it from that checkpoint.
+#SBATCH --job-name=sphdem-table2
+#SBATCH --array=0-9%4
+#SBATCH --output=/scratch/jobs/table2/logs/%A_%a.out
+#SBATCH --time=12:00:00
+#SBATCH --nodes=1
+#SBATCH --ntasks=4
+#SBATCH --cpus-per-task=1
+#SBATCH --gpus-per-task=1
+#SBATCH --signal=B:USR1@900
+#SBATCH --partition=gpu
+#SBATCH --account=proj-sphdem
+#SBATCH --qos=normal
+#SBATCH --mem=64G
+#SBATCH --mail-type=FAIL
+#SBATCH --exclusive
+
+set -u
+module purge
+module load gcc/12.2.0 openmpi/4.1.5 hdf5/1.14.1-mpi python/3.11.5
+source "$HOME/venvs/hpc_sphdem/bin/activate"
+export OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1
+# one GPU per rank: Slurm sets CUDA_VISIBLE_DEVICES; the scene selects backend.device
+echo "GPUs: ${CUDA_VISIBLE_DEVICES:-none}"
+export HDF5_USE_FILE_LOCKING=FALSE
+PY=python
+MANIFEST=/scratch/jobs/table2/submissions/sub-0003/manifest.txt
+JOB_ID=$(sed -n "$((SLURM_ARRAY_TASK_ID + 1))p" "$MANIFEST")
+JOBDIR=/scratch/jobs/table2/$JOB_ID
+if [ -z "$JOB_ID" ] || [ ! -f "$JOBDIR/scene.yaml" ]; then
+  echo "array task $SLURM_ARRAY_TASK_ID: no job on line $((SLURM_ARRAY_TASK_ID + 1)) of $MANIFEST" >&2
+  exit 2
+fi
+echo "$(date '+%F %T') task ${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}: job $JOB_ID on $(hostname)"
+
+# record host and Slurm ids in the job folder (state running); 99 = already done, nothing to run
+"$PY" -m hpc_sphdem.campaign.task begin "$JOBDIR" --submission sub-0003
+rc=$?
+if [ $rc -eq 99 ]; then echo "job $JOB_ID is already done"; exit 0; fi
+[ $rc -eq 0 ] || exit $rc
+
+srun --ntasks=4 --cpus-per-task=1 --kill-on-bad-exit=1 --cpu-bind=cores hpc-sphdem run "$JOBDIR/scene.yaml" --out "$JOBDIR" --resume &
+child=$!
+SIGNALLED=
+forward() {
+  SIGNALLED=$1
+  echo "$(date '+%F %T') got SIG$1: forwarding to the run (pid $child)"
+  kill -s "$1" "$child" 2>/dev/null
+}
+trap 'forward USR1' USR1
+trap 'forward TERM' TERM
+while :; do
+  wait "$child"; rc=$?
+  kill -0 "$child" 2>/dev/null || break   # a trapped signal interrupted wait: keep waiting
+done
+"$PY" -m hpc_sphdem.campaign.task end "$JOBDIR" "$rc" ${SIGNALLED:+--signalled "$SIGNALLED"}
+echo "$(date '+%F %T') job $JOB_ID: run exited $rc"
+exit $rc
