@@ -275,8 +275,10 @@ def test_slab_migration_rebalance_and_halos_under_mpirun():
     r = subprocess.run(["mpirun", "-n", "3", "--oversubscribe", sys.executable, script],
                        env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert sorted(ln for ln in r.stdout.splitlines() if ln.startswith("SLABS-OK")) == \
-        [f"SLABS-OK {i}" for i in range(3)], r.stdout
+    # ranks share one pipe: their lines may interleave, so look for the tokens, not lines
+    import re
+
+    assert sorted(re.findall(r"SLABS-OK \d", r.stdout)) == [f"SLABS-OK {i}" for i in range(3)], r.stdout
     assert time.time() - t0 < 120
 
 
