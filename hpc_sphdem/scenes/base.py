@@ -117,3 +117,19 @@ def with_grains(cfg, fluid, shapes, centres, angles, rho_s, walls, period_x, x0,
 
 def spacing_of(block):
     return float(np.sqrt(block["vol"][0]))
+
+
+def box_walls(cfg, W, H, dp, rho0):
+    """Closed box 0 <= x <= W, 0 <= y <= H: walls (bottom 0, top 1, left 2, right 3) and their
+    particle blocks (one wall id per side so the diagnostics can read each side's force)."""
+    nl = wall_layers(cfg)
+    xs, ys = lattice(-nl * dp, W + nl * dp, -nl * dp, H + nl * dp, dp)
+    out = (xs < 0) | (xs > W) | (ys < 0) | (ys > H)
+    xs, ys = xs[out], ys[out]
+    wid = np.where(ys < 0, 0, np.where(ys > H, 1, np.where(xs < 0, 2, 3)))
+    blocks = [wall_block(xs[wid == i], ys[wid == i], dp, rho0, i, (0.0, 0.0)) for i in range(4)]
+    walls = [Wall("bottom", (0.0, 0.0), (0.0, 0.0), (0.0, 1.0), W),
+             Wall("top", (0.0, 0.0), (0.0, H), (0.0, -1.0), W),
+             Wall("left", (0.0, 0.0), (0.0, 0.0), (1.0, 0.0), H),
+             Wall("right", (0.0, 0.0), (W, 0.0), (-1.0, 0.0), H)]
+    return walls, blocks, nl

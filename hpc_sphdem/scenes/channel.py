@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hpc_sphdem.config.schema import F, I, Section
+from hpc_sphdem.config.schema import F, Section
 from hpc_sphdem.scenes.base import Scene, channel_walls, fluid_block, lattice, require_cells, spacing
 
 

@@ -9,8 +9,8 @@ import numpy as np
 from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import B, F, I, S, Section, Spec
 from hpc_sphdem.geometry.shapes import make_shape
-from hpc_sphdem.scenes.base import (Scene, Wall, channel_walls, fluid_block, lattice, spacing,
-                                    wall_block, wall_layers, with_grains)
+from hpc_sphdem.scenes.base import (Scene, box_walls, channel_walls, fluid_block, lattice, spacing,
+                                    with_grains)
 
 SHAPE = Section({
     "type": S("disk", ("disk", "ellipse", "sunflower", "polygon")),
@@ -55,8 +55,6 @@ class _GrainDiagnostics:
         return row
 
     def finalize(self, sim, run_file, end_reason):
-        import h5py  # noqa: F401
-
         f = run_file.f
         summ = f["diagnostics"].require_group("summary")
         summ.attrs["end_reason"] = end_reason
@@ -166,19 +164,10 @@ class settling_disk:
         vmax = max(v_term, 1e-6)
         c0 = cfg["sph"]["c0"] or cfg["sph"]["c0_factor"] * max(vmax, math.sqrt(g * H) / 10)
         B_ = c0 * c0 * rho0 / 7.0
-        nl = wall_layers(cfg)
         xf, yf = lattice(0.0, W, 0.0, H, dp)
         rho = rho0 * (1.0 + rho0 * g * (H - yf) / B_) ** (1.0 / 7.0)
         fluid = fluid_block(xf, yf, dp, rho0, rho)
-        xs, ys = lattice(-nl * dp, W + nl * dp, -nl * dp, H + nl * dp, dp)
-        out = (xs < 0) | (xs > W) | (ys < 0) | (ys > H)
-        walls = [Wall("bottom", (0.0, 0.0), (0.0, 0.0), (0.0, 1.0), W),
-                 Wall("top", (0.0, 0.0), (0.0, H), (0.0, -1.0), W),
-                 Wall("left", (0.0, 0.0), (0.0, 0.0), (1.0, 0.0), H),
-                 Wall("right", (0.0, 0.0), (W, 0.0), (-1.0, 0.0), H)]
-        xs, ys = xs[out], ys[out]
-        wid = np.where(ys < 0, 0, np.where(ys > H, 1, np.where(xs < 0, 2, 3)))
-        blocks = [wall_block(xs[wid == i], ys[wid == i], dp, rho0, i, (0.0, 0.0)) for i in range(4)]
+        walls, blocks, nl = box_walls(cfg, W, H, dp, rho0)
         shape = shape_from(prm["shape"], R)
         centre = (0.5 * W, H - prm["start_over_D"] * D)
         gs, parts = with_grains(cfg, fluid, [shape], [centre], [0.0], rr * rho0, walls, 0.0, 0.0,

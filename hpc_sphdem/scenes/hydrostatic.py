@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from hpc_sphdem.config.schema import F, Section
-from hpc_sphdem.scenes.base import (Scene, Wall, fluid_block, lattice, require_cells, spacing,
-                                    wall_block, wall_layers)
+from hpc_sphdem.scenes.base import Scene, box_walls, fluid_block, lattice, require_cells, spacing
 
 
 class hydrostatic:
@@ -40,20 +38,10 @@ class hydrostatic:
         vmax = math.sqrt(g * H)
         c0 = cfg["sph"]["c0"] or cfg["sph"]["c0_factor"] * vmax
         B = c0 * c0 * rho0 / 7.0
-        nl = wall_layers(cfg)
         xf, yf = lattice(0.0, W, 0.0, H, dp)
         rho = rho0 * (1.0 + rho0 * g * (H - yf) / B) ** (1.0 / 7.0)
         fluid = fluid_block(xf, yf, dp, rho0, rho)
-        xs, ys = lattice(-nl * dp, W + nl * dp, -nl * dp, H + nl * dp, dp)
-        outside = (xs < 0) | (xs > W) | (ys < 0) | (ys > H)
-        xs, ys = xs[outside], ys[outside]
-        # one wall id per side so the diagnostics can read the bottom force
-        wid = np.where(ys < 0, 0, np.where(ys > H, 1, np.where(xs < 0, 2, 3)))
-        blocks = [wall_block(xs[wid == i], ys[wid == i], dp, rho0, i, (0.0, 0.0)) for i in range(4)]
-        walls = [Wall("bottom", (0.0, 0.0), (0.0, 0.0), (0.0, 1.0), W),
-                 Wall("top", (0.0, 0.0), (0.0, H), (0.0, -1.0), W),
-                 Wall("left", (0.0, 0.0), (0.0, 0.0), (1.0, 0.0), H),
-                 Wall("right", (0.0, 0.0), (W, 0.0), (-1.0, 0.0), H)]
+        walls, blocks, nl = box_walls(cfg, W, H, dp, rho0)
         t_end = cfg["time"]["t_end"] or prm["t_default"]
         return Scene("hydrostatic", dp, (-nl * dp, W + nl * dp, -nl * dp, H + nl * dp), False,
                      [fluid] + blocks, walls, (0.0, -g), vmax, hydrostatic=True, t_end=t_end,
