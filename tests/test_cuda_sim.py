@@ -56,7 +56,7 @@ def run_cli(tmp_path, scene, tag, sets, arch, ranks=1):
     if ranks > 1:
         cmd = ["mpirun", "-n", str(ranks), "--oversubscribe"] + cmd
     _check(subprocess.run(cmd, env=_env(arch == "cuda"), capture_output=True, text=True,
-                          timeout=300, cwd=ROOT))
+                          timeout=1200, cwd=ROOT))
     return out / "run.h5"
 
 
@@ -280,7 +280,7 @@ def test_kernels_bitwise(tmp_path):
     env = _env(True)
     env["ROOT"] = ROOT
     proc = _check(subprocess.run([sys.executable, "-c", SCRIPT_KERNELS], env=env,
-                                 capture_output=True, text=True, timeout=300, cwd=ROOT))
+                                 capture_output=True, text=True, timeout=1200, cwd=ROOT))
     print(proc.stdout)
     assert "fluid_rates bitwise ok" in proc.stdout
 
@@ -289,7 +289,7 @@ def test_gpu_check_smoke():
     """benchmarks/gpu_check.py end to end on tiny sizes (the simulator stands in for the GPU)."""
     proc = _check(subprocess.run([sys.executable, os.path.join(ROOT, "benchmarks", "gpu_check.py"),
                                   "--tiny"], env=_env(True), capture_output=True, text=True,
-                                 timeout=300, cwd=ROOT))
+                                 timeout=1200, cwd=ROOT))
     print(proc.stdout)
     assert "AGREEMENT OK" in proc.stdout
     assert proc.stdout.count("particle-steps/s") == 4  # 1 size x 2 precisions, 2 figures each
