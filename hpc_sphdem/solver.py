@@ -187,6 +187,9 @@ class Solver:
         self.p = ParticleSet({k: v[mine] for k, v in particles.a.items()})
         self.p.a["x"] = self.domain.wrap(self.p.x.copy())
         self.has_fluid = bool(np.any(particles.kind == FLUID))
+        # of the global set, so every rank takes the same branch (the solids' halo refresh is an
+        # exchange with the neighbours)
+        self.has_solids = bool(np.any(particles.kind != FLUID))
 
     # -- one evaluation ---------------------------------------------------------------------
     def evaluate(self, t):
@@ -203,21 +206,20 @@ class Solver:
         mass = halo.combine(a["mass"])
         vol = halo.combine(a["vol"])
         body = halo.combine(a["body"])
-        own = np.zeros(halo.n_total, dtype=np.int8)
-        own[:n] = 1
         acc_sx, acc_sy, omega_s = self.solid_accelerations(halo, kind, body, x, y)
 
         # cell lists: cells of one kernel support over the combined (owned + halo) box
         cs = 2.0 * self.phys.h
-        x0 = x.min() - 1e-9 * cs if len(x) else 0.0
-        y0 = y.min() - 1e-9 * cs if len(y) else 0.0
-        ncx = max(1, int((x.max() - x0) / cs) + 1) if len(x) else 1
-        ncy = max(1, int((y.max() - y0) / cs) + 1) if len(y) else 1
+        x_lo, x_hi, y_lo, y_hi = host.extent(x, y)
+        x0 = x_lo - 1e-9 * cs if len(x) else 0.0
+        y0 = y_lo - 1e-9 * cs if len(y) else 0.0
+        ncx = max(1, int((x_hi - x0) / cs) + 1) if len(x) else 1
+        ncy = max(1, int((y_hi - y0) / cs) + 1) if len(y) else 1
         if ncx * ncy > 8 * max(len(x), 1) + 1024:
             # a few particles spread far apart (grains with no fluid): coarser cells are enough
-            cs = max(cs, math.sqrt((x.max() - x0 + cs) * (y.max() - y0 + cs) / max(len(x), 1)))
-            ncx = max(1, int((x.max() - x0) / cs) + 1)
-            ncy = max(1, int((y.max() - y0) / cs) + 1)
+            cs = max(cs, math.sqrt((x_hi - x0 + cs) * (y_hi - y0 + cs) / max(len(x), 1)))
+            ncx = max(1, int((x_hi - x0) / cs) + 1)
+            ncy = max(1, int((y_hi - y0) / cs) + 1)
         nt = halo.n_total
         cell = np.empty(nt, np.int64)
         start = np.empty(ncx * ncy + 1, np.int64)
@@ -226,7 +228,8 @@ class Solver:
         ph = self.phys
         S = {nm: np.empty(nt, arr.dtype) for nm, arr in (
             ("x", x), ("y", y), ("vx", vx), ("vy", vy), ("rho", rho), ("kind", kind),
-            ("mass", mass), ("vol", vol), ("own", own), ("cell", cell))}
+            ("mass", mass), ("vol", vol), ("cell", cell))}
+        S["own"] = np.empty(nt, np.int8)  # sort_fields sets it
         p_s = np.empty(nt)
         host.sort_fields(perm, n, x, y, vx, vy, rho, kind, mass, vol, cell, ph.rho0, ph.bcoeff,
                          ph.gamma, S["x"], S["y"], S["vx"], S["vy"], S["rho"], S["kind"],
@@ -235,11 +238,10 @@ class Solver:
             S.update(ax_s=acc_sx[perm], ay_s=acc_sy[perm], omega_s=omega_s[perm])
         else:  # zeros in any order
             S.update(ax_s=acc_sx, ay_s=acc_sy, omega_s=omega_s)
-        fluid_s = S["kind"] == FLUID
         pe = np.empty(nt)
         vex = np.empty(nt)
         vey = np.empty(nt)
-        solid_any = not fluid_s.all()
+        solid_any = self.has_solids
         if solid_any:
             k.extrapolate_solids(S["x"], S["y"], S["vx"], S["vy"], S["rho"], p_s, S["kind"], S["own"],
                                  S["ax_s"], S["ay_s"], S["omega_s"], S["cell"], start, ncx, ncy, self.params,
@@ -252,7 +254,6 @@ class Solver:
                 arr[:] = comb[perm]
             if self.slip_walls is not None:
                 self._slip(S, body[perm], vex, vey)
-            solid_s = ~fluid_s
             if ph.free_surface:
                 # a grain at a waterline or under a thin jet extrapolates from a few stretched,
                 # negative-pressure particles and pulls them through its surface (D/25 water
@@ -260,9 +261,8 @@ class Solver:
                 # their suction: above a still pool it is the hydrostatic field that holds the
                 # contact line (clipped, a still pool rings at 2-4e-2 sqrt(gH) instead of 1e-2)
                 np.maximum(pe, 0.0, out=pe, where=S["kind"] == GRAIN)
-            rho_solid = ph.rho0 * np.maximum(1.0 + pe[solid_s] / ph.bcoeff, 1e-3) ** (1.0 / ph.gamma)
-            S["rho"][solid_s] = rho_solid
-            S["mass"][solid_s] = rho_solid * S["vol"][solid_s]
+            host.solid_density(S["kind"], pe, S["vol"], ph.rho0, ph.bcoeff, ph.gamma, S["rho"],
+                               S["mass"])
         else:
             pe[:] = p_s
             vex[:] = S["vx"]
@@ -282,8 +282,8 @@ class Solver:
         ax = np.empty(nt)
         ay = np.empty(nt)
         drho = np.empty(nt)
-        gcx = np.zeros(nt)
-        gcy = np.zeros(nt)
+        gcx = np.empty(nt)  # fluid_rates writes every row
+        gcy = np.empty(nt)
         vsig = np.empty(nt)
         vol_s = S["mass"] / S["rho"]
         params = self.params
@@ -326,10 +326,8 @@ class Solver:
                                                         params, perm, n)
         # wall forces (fluid on wall), one row per wall: (Fx, Fy)
         wf = np.zeros((max(self.n_walls, 1), 2))
-        walls = a["kind"] == WALL
         if self.n_walls:
-            np.add.at(wf[:, 0], a["body"][walls], self.solid_fx[walls])
-            np.add.at(wf[:, 1], a["body"][walls], self.solid_fy[walls])
+            host.wall_force_sums(a["kind"], a["body"], self.solid_fx, self.solid_fy, wf)
         r.wall_force = wf
         r.vsig = r.vsig if n else np.zeros(1)
         r.fmax = fmax

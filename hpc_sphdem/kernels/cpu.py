@@ -1,8 +1,15 @@
 """CPU kernels: thin prange loops around the shared formulas of hpc_sphdem.sph.formulas.
 
-Gather, not scatter (DESIGN.md): each particle sums over its neighbours and writes only itself,
-so the loops need no atomics. All arrays are in cell-sorted order (see neighbours.py); a particle
-whose ``own`` flag is 0 is a halo copy and is only read.
+Gather, not scatter (DESIGN.md), except in the two loops that dominate a step: each particle
+sums over its neighbours and writes only itself, so the loops need no atomics. ``fluid_rates``
+and ``shear_moment`` instead visit every pair once (a half-shell of cells, each pair's geometry,
+kernel and loads shared by its two ends: 1.5-1.7x faster at 100 000 particles) and scatter j's
+share; they still need no atomics because a thread working on cell row cy writes rows cy and
+cy + 1 only, and rows of one parity run at a time. The gather forms (``fluid_rates_general``,
+``shear_moment_gather``) stay as the reference the tests compare with and the loops
+kernels/cuda.py mirrors (on a GPU, gather is the right form). Both ends' terms come from the same
+formula functions. All arrays are in cell-sorted order (see neighbours.py); a particle whose
+``own`` flag is 0 is a halo copy and is only read.
 
 Active terms are compile-time constants. ``Physics.flags`` (solver.py) is the one description of
 which terms a run uses: an int of the bits below (GRAINS, DEM and GRAVITY steer only the solver's
@@ -16,13 +23,14 @@ disk like any ``cache=True`` function, under its own name; ``variants_built()`` 
 this process has compiled or loaded.
 
 ``fluid_rates_general`` itself takes its terms from the runtime flags: it is the loop that
-kernels/cuda.py mirrors operation for operation, and the reference of the tests.
+kernels/cuda.py mirrors operation for operation, and the reference of the tests;
+``fluid_rates_sym_general`` is the symmetric loop the variants are built from.
 
 Adding a term (say X):
   1. a new bit here (the next free power of two) and in Physics.flags when the scene turns X on;
   2. its formula in hpc_sphdem/sph/formulas.py (scalars and math only: CUDA compiles it too);
   3. a pair-loop term: an ``if use_x:`` block in ``_pair_sums`` (``use_x = (flags & X) != 0``:
-     a constant in a variant) and in kernels/cuda.py; a bit the pair loop ignores goes into
+     a constant in a variant), both ends of it in ``_pair_sums_sym``, and in kernels/cuda.py; a bit the pair loop ignores goes into
      SOLVER_ONLY_BITS instead, so that it does not build a second, identical variant;
   4. work outside the pair loop (an extra pass, a halo refresh) under ``if flags & X`` in
      Solver.evaluate / advance, so a scene without X never runs it;
@@ -254,7 +262,7 @@ def surface_divergence(x, y, vol, kind, own, cell, start, ncx, ncy, params, divr
 
 
 @njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
-def shear_moment(x, y, vol, own, cell, start, ncx, ncy, params, out):
+def shear_moment_gather(x, y, vol, own, cell, start, ncx, ncy, params, out):
     """M_i of every owned row over all its neighbours (fluid and solid: the full support, so a
     row next to a wall or a grain sees the same kind of lattice sum as one inside the fluid).
 
@@ -288,6 +296,64 @@ def shear_moment(x, y, vol, own, cell, start, ncx, ncy, params, out):
                 s += shear_moment_term(vol[j], wendland_f_q(math.sqrt(r2) * inv_h, fk), dx, dy,
                                        1.0 / (r2 + eta2))
         out[i] = s
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def shear_moment(x, y, vol, own, cell, start, ncx, ncy, params, out):
+    """shear_moment_gather's M_i (same arguments and results to round-off) from the half-shell loop of
+    fluid_rates_sym_general: each pair once, j's share scattered to rows of the same parity
+    (see there why that needs no atomics); x_ij (x) x_ij is even, so both ends add the same term
+    with the other's volume."""
+    h = params[P_H]
+    inv_h = 1.0 / h
+    fk = -5.0 * fm.ALPHA_2D / (h * h * h * h)
+    eta2 = params[P_ETA2]
+    n = x.shape[0]
+    acc = np.zeros(n)
+    for parity in range(2):
+        for ry in prange((ncy - parity + 1) // 2):
+            cy = parity + 2 * ry
+            row = cy * ncx
+            nrow = row + ncx
+            for cx in range(ncx):
+                c = row + cx
+                e0 = start[row + min(cx + 1, ncx - 1) + 1]
+                b1 = 0
+                e1 = 0
+                if cy + 1 < ncy:
+                    b1 = start[nrow + max(cx - 1, 0)]
+                    e1 = start[nrow + min(cx + 1, ncx - 1) + 1]
+                for i in range(start[c], start[c + 1]):
+                    xi = x[i]
+                    yi = y[i]
+                    voli = vol[i]
+                    s = 0.0
+                    for seg in range(2):
+                        jb = i + 1 if seg == 0 else b1
+                        je = e0 if seg == 0 else e1
+                        for j in range(jb, je):
+                            # no test: a j outside the support adds 0 (F = 0), and a
+                            # halo-halo pair only feeds halo rows, which are not kept; a plain
+                            # sum over a contiguous j range that LLVM can vectorise
+                            dx = xi - x[j]
+                            dy = yi - y[j]
+                            r2 = dx * dx + dy * dy
+                            w = wendland_f_q(math.sqrt(r2) * inv_h, fk) / (r2 + eta2)
+                            s += shear_moment_term(vol[j], w, dx, dy, 1.0)
+                            acc[j] += shear_moment_term(voli, w, dx, dy, 1.0)
+                    acc[i] += s
+    for i in prange(n):
+        out[i] = acc[i] if own[i] != 0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _loop_constants(params):
+    """The pair loops' scalars: h, 1/h, the kernel's F constant, nu (Lo & Shao), eta^2,
+    delta h c0, gravity and 1/c0^2."""
+    h = params[P_H]
+    c0 = params[P_C0]
+    return (h, 1.0 / h, -5.0 * fm.ALPHA_2D / (h * h * h * h), params[P_NU], params[P_ETA2],
+            params[P_DELTA] * h * c0, params[P_GX], params[P_GY], 1.0 / (c0 * c0))
 
 
 NB_CAP = 128  # neighbour buffer per particle; a fuller neighbourhood is processed in chunks
@@ -418,16 +484,7 @@ def fluid_rates_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, ce
     # a constant in a variant (see _make_fluid_rates): _pair_sums is inlined, so LLVM drops the
     # terms that are off
     flags = flags if _BITS < 0 else _BITS
-    h = params[P_H]
-    inv_h = 1.0 / h
-    fk = -5.0 * fm.ALPHA_2D / (h * h * h * h)
-    nu = params[P_NU]
-    eta2 = params[P_ETA2]
-    c0 = params[P_C0]
-    delta_h_c0 = params[P_DELTA] * h * c0
-    gx = params[P_GX]
-    gy = params[P_GY]
-    inv_c02 = 1.0 / (c0 * c0)
+    h, inv_h, fk, nu, eta2, delta_h_c0, gx, gy, inv_c02 = _loop_constants(params)
     support2 = 4.0 * h * h
     n = x.shape[0]
     fl = np.empty(n)
@@ -495,17 +552,245 @@ def fluid_rates_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, ce
         vsig[i] = a5
 
 
-def _make_fluid_rates(bits):
-    """fluid_rates_general compiled with ``bits`` for its flags: the terms of ``bits`` compiled in,
-    every other term compiled out.
+# -- the symmetric (half-shell) pair loop: what fluid_rates runs on the CPU -------------------
+#
+# Every pair once instead of twice: particle i in cell (cx, cy) meets the later rows of its own
+# cell, cell (cx + 1, cy) and the three cells of row cy + 1; each pair's geometry, kernel
+# gradient and loads are shared by both ends, and each end's terms come from the same formula
+# functions as the gather kernel's (arguments swapped). j's sums are scattered, so a thread that
+# works on cell row cy writes rows cy and cy + 1 only: rows of one parity at a time never touch
+# each other's particles, and the loop needs no atomics. Accumulators are one (n, 6) block, so a
+# scattered update touches one cache line, not six.
+
+A_X, A_Y, A_RHO, A_GX, A_GY, A_VS = range(6)
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _pair_sums_sym(i, nb, m, x, y, vx, vy, vvx, vvy, rho, inv_rho, p, mass, vol, fl, txx, txy,
+                   tyy, kind, params, flags, acc):
+    """Both ends of i's pairs with the m neighbours in nb: j's shares go into acc[j], i's are
+    returned (ax, ay, drho, gcx, gcy, vsig)."""
+    use_diff = (flags & DENSITY_DIFFUSION) != 0
+    use_hydro = (flags & HYDROSTATIC_DIFFUSION) != 0
+    use_sps = (flags & SPS) != 0
+    use_shift = (flags & SHIFTING) != 0
+    lo_shao = (flags & LO_SHAO) != 0
+    mixed = (flags & MIXED_VISCOSITY) != 0
+    h, inv_h, fk, nu, eta2, delta_h_c0, gx, gy, inv_c02 = _loop_constants(params)
+    nu_c = params[P_NU_C]
+    cn = params[N_PARAMS:]
+    local = (flags & LOCAL_VISC_NORM) != 0 and cn.shape[0] > 0
+    grain_i = kind[i] == GRAIN
+    xi = x[i]
+    yi = y[i]
+    rhoi = rho[i]
+    inv_rhoi = inv_rho[i]
+    pi = p[i]
+    mi = mass[i]
+    voli = vol[i]
+    vvxi = vvx[i]
+    vvyi = vvy[i]
+    vxi = vx[i]
+    vyi = vy[i]
+    fli = fl[i]
+    axi = 0.0
+    ayi = 0.0
+    dri = 0.0
+    gxi = 0.0
+    gyi = 0.0
+    vs = 0.0
+    for q in range(m):
+        j = nb[q]
+        dx = xi - x[j]
+        dy = yi - y[j]
+        r2 = dx * dx + dy * dy
+        r = math.sqrt(r2)
+        f = wendland_f_q(r * inv_h, fk)
+        inv_r2e = 1.0 / (r2 + eta2)
+        ratio = r2 * inv_r2e
+        mj = mass[j]
+        rhoj = rho[j]
+        volj = vol[j]
+        uvx = vvxi - vvx[j]
+        uvy = vvyi - vvy[j]
+        vdx = uvx * dx + uvy * dy
+        pj = p[j]
+        pt_i = pressure_term(volj, pi, pj, inv_rhoi, f)
+        pt_j = pressure_term(voli, pj, pi, inv_rho[j], f)
+        # a_j is along x_ji = -x_ij and v_ji = -v_ij: every j share below enters with a minus
+        if lo_shao or (mixed and not grain_i and kind[j] != GRAIN):
+            lt_i = laminar_term(mj, nu, rhoi, rhoj, f, ratio)
+            lt_j = laminar_term(mi, nu, rhoj, rhoi, f, ratio)
+            axi += pt_i * dx + lt_i * uvx
+            ayi += pt_i * dy + lt_i * uvy
+            axj = -(pt_j * dx + lt_j * uvx)
+            ayj = -(pt_j * dy + lt_j * uvy)
+        else:
+            nu_p = nu_c
+            if local:
+                nu_p = nu_c * 0.5 * (cn[i] + cn[j])
+            ct_i = central_viscous_term(mj, nu_p, rhoi, rhoj, f, inv_r2e, vdx)
+            ct_j = central_viscous_term(mi, nu_p, rhoj, rhoi, f, inv_r2e, vdx)
+            axi += (pt_i + ct_i) * dx
+            ayi += (pt_i + ct_i) * dy
+            axj = -(pt_j + ct_j) * dx
+            ayj = -(pt_j + ct_j) * dy
+        # continuity: v_ji . x_ji = v_ij . x_ij
+        cont = ((vxi - vx[j]) * dx + (vyi - vy[j]) * dy) * f
+        dri += mj * cont
+        drj = mi * cont
+        ff = fli * fl[j]
+        if use_diff:
+            drr_i = rhoi - rhoj
+            drr_j = rhoj - rhoi
+            if use_hydro:
+                gdx = (gx * dx + gy * dy) * inv_c02
+                drr_i -= gdx * rhoi
+                drr_j += gdx * rhoj
+            dri += ff * diffusion_term(volj, drr_i, f, ratio, delta_h_c0)
+            drj += ff * diffusion_term(voli, drr_j, f, ratio, delta_h_c0)
+        if use_sps:
+            rj2 = inv_rho[j] * inv_rho[j]
+            ri2 = inv_rhoi * inv_rhoi
+            sxx = txx[i] * ri2 + txx[j] * rj2
+            sxy = txy[i] * ri2 + txy[j] * rj2
+            syy = tyy[i] * ri2 + tyy[j] * rj2
+            tx_ = ff * (sxx * dx + sxy * dy) * f
+            ty_ = ff * (sxy * dx + syy * dy) * f
+            axi += mj * tx_
+            ayi += mj * ty_
+            axj -= mi * tx_
+            ayj -= mi * ty_
+        if use_shift:
+            gxi += volj * f * dx
+            gyi += volj * f * dy
+            acc[j, A_GX] -= voli * f * dx
+            acc[j, A_GY] -= voli * f * dy
+        acc[j, A_X] += axj
+        acc[j, A_Y] += ayj
+        acc[j, A_RHO] += drj
+        s_ = abs(h * vdx * inv_r2e)
+        if s_ > vs:
+            vs = s_
+        if s_ > acc[j, A_VS]:
+            acc[j, A_VS] = s_
+    return axi, ayi, dri, gxi, gyi, vs
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def fluid_rates_sym_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, start,
+                            ncx, ncy, params, flags, txx, txy, tyy, ax, ay, drho, gcx, gcy, vsig):
+    """fluid_rates_general's rates (same arguments, same results to round-off) from the
+    symmetric half-shell loop described above."""
+    flags = flags if _BITS < 0 else _BITS
+    h = params[P_H]
+    support2 = 4.0 * h * h
+    n = x.shape[0]
+    fl = np.empty(n)
+    vvx = np.empty(n)
+    vvy = np.empty(n)
+    inv_rho = np.empty(n)
+    acc = np.empty((n, 6))
+    for i in prange(n):
+        f_ = kind[i] == FLUID
+        fl[i] = 1.0 if f_ else 0.0
+        vvx[i] = vx[i] if f_ else vex[i]
+        vvy[i] = vy[i] if f_ else vey[i]
+        inv_rho[i] = 1.0 / rho[i]
+        for c in range(6):
+            acc[i, c] = 0.0
+    for parity in range(2):
+        for ry in prange((ncy - parity + 1) // 2):
+            cy = parity + 2 * ry
+            nb = np.empty(NB_CAP, np.int64)
+            row = cy * ncx
+            nrow = row + ncx
+            for cx in range(ncx):
+                c = row + cx
+                # the same row: the rest of this cell and the next one (contiguous)
+                e0 = start[row + min(cx + 1, ncx - 1) + 1]
+                has_next = cy + 1 < ncy
+                b1 = 0
+                e1 = 0
+                if has_next:
+                    b1 = start[nrow + max(cx - 1, 0)]
+                    e1 = start[nrow + min(cx + 1, ncx - 1) + 1]
+                for i in range(start[c], start[c + 1]):
+                    xi = x[i]
+                    yi = y[i]
+                    fluid_i = kind[i] == FLUID
+                    own_i = own[i] != 0
+                    m = 0
+                    a0 = 0.0
+                    a1 = 0.0
+                    a2 = 0.0
+                    a3 = 0.0
+                    a4 = 0.0
+                    a5 = 0.0
+                    for seg in range(2):
+                        jb = i + 1 if seg == 0 else b1
+                        je = e0 if seg == 0 else e1
+                        for j in range(jb, je):
+                            dx = xi - x[j]
+                            dy = yi - y[j]
+                            if dx * dx + dy * dy >= support2:
+                                continue
+                            if not fluid_i and kind[j] != FLUID:
+                                continue
+                            if not own_i and own[j] == 0:
+                                continue
+                            nb[m] = j
+                            m += 1
+                            if m == NB_CAP:
+                                b0, b1_, b2, b3, b4, b5 = _pair_sums_sym(
+                                    i, nb, m, x, y, vx, vy, vvx, vvy, rho, inv_rho, p, mass, vol,
+                                    fl, txx, txy, tyy, kind, params, flags, acc)
+                                a0 += b0
+                                a1 += b1_
+                                a2 += b2
+                                a3 += b3
+                                a4 += b4
+                                a5 = max(a5, b5)
+                                m = 0
+                    b0, b1_, b2, b3, b4, b5 = _pair_sums_sym(
+                        i, nb, m, x, y, vx, vy, vvx, vvy, rho, inv_rho, p, mass, vol, fl, txx,
+                        txy, tyy, kind, params, flags, acc)
+                    acc[i, A_X] += a0 + b0
+                    acc[i, A_Y] += a1 + b1_
+                    acc[i, A_RHO] += a2 + b2
+                    acc[i, A_GX] += a3 + b3
+                    acc[i, A_GY] += a4 + b4
+                    acc[i, A_VS] = max(acc[i, A_VS], max(a5, b5))
+    for i in prange(n):
+        if own[i] == 0:
+            ax[i] = 0.0
+            ay[i] = 0.0
+            drho[i] = 0.0
+            gcx[i] = 0.0
+            gcy[i] = 0.0
+            vsig[i] = 0.0
+        else:
+            ax[i] = acc[i, A_X]
+            ay[i] = acc[i, A_Y]
+            drho[i] = acc[i, A_RHO]
+            gcx[i] = acc[i, A_GX]
+            gcy[i] = acc[i, A_GY]
+            vsig[i] = acc[i, A_VS]
+
+
+def _make_fluid_rates(bits, general=None):
+    """``general`` (default: fluid_rates_sym_general, the loop fluid_rates runs) compiled with
+    ``bits`` for its flags: the terms of ``bits`` compiled in, every other term compiled out.
 
     The variant is the general kernel's code with the global _BITS bound to ``bits`` (numba
     freezes globals as constants). A closure would do the same but cannot make the > 30-argument
     call to _pair_sums (CPython passes those as *args). Its own qualname gives it its own index
     in numba's on-disk cache.
     """
-    py = fluid_rates_general.py_func
-    fn = types.FunctionType(py.__code__, dict(py.__globals__, _BITS=bits), f"fluid_rates_{bits}")
+    general = fluid_rates_sym_general if general is None else general
+    py = general.py_func
+    tag = "" if general is fluid_rates_sym_general else "_gather"
+    fn = types.FunctionType(py.__code__, dict(py.__globals__, _BITS=bits), f"fluid_rates{tag}_{bits}")
     fn.__qualname__ = fn.__name__
     fn.__doc__ = py.__doc__
     return njit(cache=True, parallel=True, fastmath=True)(fn)

@@ -110,3 +110,55 @@ def full_step(kind, x, y, vx, vy, rho, ax, ay, drho, gx, gy, dt, x_n, y_n, vx_n,
         elif k == WALL:
             x[i] = x_n[i] + dt * vx_n[i]
             y[i] = y_n[i] + dt * vy_n[i]
+
+
+@njit(cache=True)
+def solid_density(kind, pe, vol, rho0, bcoeff, gamma, rho, mass):
+    """Solid rows' density from their extrapolated pressure (the Tait inverse, floored at 1e-3 of
+    rho0's pressure scale) and the mass that goes with their volume; fluid rows untouched."""
+    inv_gamma = 1.0 / gamma
+    for s in range(kind.shape[0]):
+        if kind[s] != FLUID:
+            r = rho0 * max(1.0 + pe[s] / bcoeff, 1e-3) ** inv_gamma
+            rho[s] = r
+            mass[s] = r * vol[s]
+
+
+@njit(cache=True)
+def wall_force_sums(kind, body, fx, fy, out):
+    """out[w] += the force of the fluid on wall w's owned particles (serial: a few walls)."""
+    for i in range(kind.shape[0]):
+        if kind[i] == WALL:
+            b = body[i]
+            out[b, 0] += fx[i]
+            out[b, 1] += fy[i]
+
+
+@njit(cache=True, parallel=True)
+def wrap_periodic(x, x0, length):
+    """x <- x0 + (x - x0) mod length in place, numpy's floor modulo (np.mod), in one pass."""
+    for i in prange(x.shape[0]):
+        x[i] = x0 + (x[i] - x0) % length
+
+
+@njit(cache=True)
+def extent(x, y):
+    """(min x, max x, min y, max y) in one pass; zeros for no rows."""
+    if x.shape[0] == 0:
+        return 0.0, 0.0, 0.0, 0.0
+    x_lo = x[0]
+    x_hi = x[0]
+    y_lo = y[0]
+    y_hi = y[0]
+    for i in range(1, x.shape[0]):
+        xi = x[i]
+        yi = y[i]
+        if xi < x_lo:
+            x_lo = xi
+        if xi > x_hi:
+            x_hi = xi
+        if yi < y_lo:
+            y_lo = yi
+        if yi > y_hi:
+            y_hi = yi
+    return x_lo, x_hi, y_lo, y_hi

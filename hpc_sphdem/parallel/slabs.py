@@ -144,7 +144,12 @@ class SlabDomain:
     # -- migration --------------------------------------------------------------------------
     def wrap(self, x):
         if self.periodic:
-            x[...] = self.x0 + np.mod(x - self.x0, self.length)
+            if x.ndim == 1 and x.dtype == np.float64 and x.flags.c_contiguous:
+                from hpc_sphdem.kernels.host import wrap_periodic
+
+                wrap_periodic(x, self.x0, self.length)  # one pass, the same floor modulo
+            else:
+                x[...] = self.x0 + np.mod(x - self.x0, self.length)
         return x
 
     def migrate(self, fields, xkey="x"):
@@ -152,6 +157,9 @@ class SlabDomain:
 
         fields: dict name -> owned array (first axis particles); returns the new dict.
         """
+        if self.size == 1:  # nowhere to go: the periodic wrap is all
+            self.wrap(fields[xkey])
+            return fields
         for _ in range(self.size + 1):
             x = self.wrap(fields[xkey])
             go_left = (x < self.lo) if self.left != MPI.PROC_NULL else np.zeros(len(x), bool)
