@@ -2,7 +2,7 @@
 t = 0.225 s at n = 20, 40, 80 particles across the gap, against the series solutions.
 
     python benchmarks/convergence.py [--ns 20,40,80] [--scenes couette,poiseuille] [--t 0.225]
-                                     [--threads 1]
+                                     [--threads 1] [--viscosity central|lo_shao|mixed]
 
 Prints per run: particles, steps, the max and the rms error of u_x over the fluid particles in %
 of the reference speed (plate speed / centre-line speed), the wall time of the time loop
@@ -20,7 +20,7 @@ import time
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
-def one(scene, n, t_end, threads):
+def one(scene, n, t_end, threads, viscosity=None):
     import numpy as np
     from mpi4py import MPI
 
@@ -28,7 +28,8 @@ def one(scene, n, t_end, threads):
     from hpc_sphdem.simulation import Simulation
 
     cfg = resolve_scene({"scene": scene, "resolution": {"n": n}, "time": {"t_end": t_end},
-                         "backend": {"threads": threads}, "output": {"progress_every_s": 0}})
+                         "backend": {"threads": threads}, "output": {"progress_every_s": 0},
+                         **({"sph": {"viscosity": viscosity}} if viscosity else {})})
     sim = Simulation(cfg, None, MPI.COMM_SELF)
     s = sim.solver
     t0 = time.perf_counter()
@@ -51,9 +52,12 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", default="couette,poiseuille")
     ap.add_argument("--t", type=float, default=0.225)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--viscosity", default=None, choices=("central", "lo_shao", "mixed"),
+                    help="laminar term (default: the scene's)")
     args = ap.parse_args(argv)
     ns = [int(x) for x in args.ns.split(",")]
-    print(f"t_end = {args.t} s, {args.threads} thread(s), load average "
+    print(f"t_end = {args.t} s, {args.threads} thread(s), viscosity "
+          f"{args.viscosity or 'the scene default'}, load average "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores", flush=True)
     one("couette", 8, 1e-9, args.threads)  # warm-up: load the compiled kernels
     for scene in args.scenes.split(","):
@@ -62,7 +66,7 @@ def main(argv=None) -> int:
               f"{'wall s':>8} {'p-steps/s':>10} {'order(max)':>10} {'order(rms)':>10}", flush=True)
         prev = None
         for n in ns:
-            r = one(scene, n, args.t, args.threads)
+            r = one(scene, n, args.t, args.threads, args.viscosity)
             om = orr = ""
             if prev is not None:
                 k = math.log(r["n"] / prev["n"])

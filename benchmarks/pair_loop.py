@@ -7,7 +7,8 @@ their results (round-off: the two forms sum in different orders).
     python benchmarks/pair_loop.py [--n 312] [--threads 1,2] [--repeat 10]
                                    [--viscosity central|lo_shao]
 
-Both forms of fluid_rates are the variant compiled for the run's flags (the gather one under its
+The arrays are those of the 21st step (at rest the rates are round-off around zero). Both forms
+of fluid_rates are the variant compiled for the run's flags (the gather one under its
 own cache name), so the comparison is of the loops alone.
 """
 from __future__ import annotations
@@ -42,6 +43,8 @@ def capture(n, viscosity):
         got["moment"] = [x.copy() if hasattr(x, "copy") else x for x in a]
         real_moment(*a)
 
+    for _ in range(20):  # a developed flow: at rest the rates are round-off around zero
+        sim.solver.advance()
     cpu.fluid_rates, cpu.shear_moment = rates, moment
     try:
         sim.solver.advance()
@@ -87,10 +90,13 @@ def main(argv=None) -> int:
         a[21:27] = [np.empty_like(v) for v in ra[21:27]]
         fn(*a)
         outs[name] = a[21:27]
-    diff = max(float(np.abs(o - r).max() / max(np.abs(r).max(), 1e-300))
-               for o, r in zip(outs["symmetric"], outs["gather"]))
-    print(f"fluid_rates: largest difference of the two forms {diff:.1e} (relative to each "
-          f"field's largest value)")
+    fluid = ra[10] == cpu.FLUID
+    diffs = []
+    for k, (o, r) in enumerate(zip(outs["symmetric"], outs["gather"])):
+        rows = fluid if k == 2 else slice(None)  # a solid row's density rate is not used
+        diffs.append(float(np.abs(o[rows] - r[rows]).max() / max(np.abs(r[rows]).max(), 1e-300)))
+    print(f"fluid_rates: largest difference of the two forms {max(diffs):.1e} (relative to each "
+          f"field's largest value; ax, ay, vsig on every row, drho on the fluid's)")
     if "moment" in got:
         m = got["moment"]
         o1, o2 = np.empty_like(m[-1]), np.empty_like(m[-1])
