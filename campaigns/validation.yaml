@@ -57,6 +57,7 @@ blocks:
     cases:
     - {label: sunflower_flow coarse, resolution.n: 50}
     - {label: sunflower_flow fine, resolution.n: 100}
+    - {label: sunflower_flow paper, resolution.n: 200}
   - name: water_entry_full
     set: {scene: water_entry, resolution.n: 25, time.t_end: 0.5, output.snapshots: 24, output.timeseries_every: 10}
     cases:
@@ -72,6 +73,8 @@ resources:
       set: {ranks: 4, time: "3-00:00:00"}
     - match: {scene: [cylinder_array, sunflower_flow], resolution.n: 100}
       set: {ranks: 2, time: "04:00:00"}
+    - match: {scene: sunflower_flow, resolution.n: 200}
+      set: {ranks: 4, time: "12:00:00"}
 slurm:
   profile: local
   throttle: 2

@@ -39,14 +39,19 @@ def _cloud(rng, m=500, h=0.05):
 # every term (two variants: each costs a compilation in a cold cache)
 VARIANTS = [cpu.DENSITY_DIFFUSION | cpu.LO_SHAO,
             cpu.DENSITY_DIFFUSION | cpu.HYDROSTATIC_DIFFUSION | cpu.SPS | cpu.SHIFTING
-            | cpu.MIXED_VISCOSITY]
+            | cpu.MIXED_VISCOSITY | cpu.LOCAL_VISC_NORM]
 
 
 def test_variants_give_the_general_kernels_rates():
     args, sps = _cloud(np.random.default_rng(7))
     d2 = (args[0][:, None] - args[0]) ** 2 + (args[1][:, None] - args[1]) ** 2
     assert ((d2 < 4 * 0.05 ** 2).sum(1) - 1).max() > cpu.NB_CAP  # the chunked path is exercised
+    base = list(args)
     for bits in VARIANTS:
+        args = list(base)
+        if bits & cpu.LOCAL_VISC_NORM:  # one factor per row after the scalars
+            cn = np.random.default_rng(11).uniform(0.8, 1.25, len(args[0]))
+            args[16] = np.concatenate([args[16], cn])
         # solver-only bits must not change the variant (nor build another one)
         flags = bits | cpu.GRAINS | cpu.DEM | cpu.GRAVITY | cpu.FREE_SURFACE
         ref = [np.full(len(args[0]), np.nan) for _ in range(6)]

@@ -16,7 +16,9 @@ from hpc_sphdem.validation import Row
 
 SCENE = "sunflower_flow"
 DESCRIPTION = "fixed 13-petal sunflower in a periodic channel: steady field and profiles"
-CASES = {"coarse": {"resolution": {"n": 50}}, "fine": {"resolution": {"n": 100}}}
+# "paper": the paper's dp = 0.5 mm (L/dp = 200)
+CASES = {"coarse": {"resolution": {"n": 50}}, "fine": {"resolution": {"n": 100}},
+         "paper": {"resolution": {"n": 200}}}
 CI_CASES = {"coarse": {"resolution": {"n": 32}}, "fine": {"resolution": {"n": 48}}}
 TOL = {"drift": 0.005, "balance": 0.02, "flux": 0.02, "symmetry": 0.02, "resolution": 0.05}
 
@@ -74,7 +76,7 @@ def evaluate(runs, full):
                  Row(SCENE, label, "outlet profile asymmetry", 0.0, m["symmetry"], TOL["symmetry"], kind="abs")]
     if len(ms) > 1:
         by_n = sorted(ms.values(), key=lambda m: m["n"])
-        lo, hi = by_n[0], by_n[-1]
+        lo, hi = by_n[-2], by_n[-1]  # the two finest: how far from converged the finest is
         # peak speed and flux of each section: a pointwise difference would mostly measure the
         # kernel smoothing (2h wide, so resolution-dependent) at the walls and the petals
         for x0 in hi["profiles"]:
