@@ -5,7 +5,11 @@ normalisation). Prints the time per call of each form, their ratio and the large
 their results (round-off: the two forms sum in different orders).
 
     python benchmarks/pair_loop.py [--n 312] [--threads 1,2] [--repeat 10]
-                                   [--viscosity central|lo_shao]
+                                   [--viscosity central|lo_shao] [--alternate K]
+
+``--alternate K`` instead times the symmetric fluid_rates on 1 and on 2 threads in turn, K times,
+with the wall and the CPU time (all threads) of the best of 5 calls: on a VM whose two vCPUs
+sometimes share a physical core, the CPU time per thread of the same call shows it.
 
 The arrays are those of the 21st step (at rest the rates are round-off around zero). Both forms
 of fluid_rates are the variant compiled for the run's flags (the gather one under its
@@ -69,6 +73,7 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--repeat", type=int, default=10)
     ap.add_argument("--viscosity", default="central", choices=("central", "lo_shao"))
+    ap.add_argument("--alternate", type=int, default=0)
     args = ap.parse_args(argv)
 
     import numba
@@ -103,6 +108,22 @@ def main(argv=None) -> int:
         cpu.shear_moment_gather(*m[:-1], o1)
         cpu.shear_moment(*m[:-1], o2)
         print(f"shear_moment: largest difference {np.abs(o1 - o2).max() / np.abs(o1).max():.1e}")
+    if args.alternate:
+        a = list(ra)
+        a[17] = bits
+        sym(*a)
+        print(f"{'round':>6} {'threads':>8} {'wall ms':>8} {'CPU ms':>8} {'CPU ms/thread':>14}")
+        for k in range(args.alternate):
+            for th in (1, 2):
+                numba.set_num_threads(th)
+                best = (float("inf"), 0.0)
+                for _ in range(5):
+                    t0, c0 = time.perf_counter(), time.process_time()
+                    sym(*a)
+                    best = min(best, (time.perf_counter() - t0, time.process_time() - c0))
+                print(f"{k:>6} {th:>8} {best[0] * 1e3:>8.2f} {best[1] * 1e3:>8.2f} "
+                      f"{best[1] * 1e3 / th:>14.2f}", flush=True)
+        return 0
     print(f"{'threads':>8} {'loop':>13} {'gather ms':>10} {'symmetric ms':>13} {'speed-up':>9}")
     for th in [int(t) for t in args.threads.split(",")]:
         numba.set_num_threads(th)
