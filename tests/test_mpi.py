@@ -356,6 +356,20 @@ def test_resume_on_another_rank_count(runs, resumed):
         assert f.attrs["provenance_ranks_last"] == 1
 
 
+def test_resume_of_a_one_rank_run_on_two(tmp_path):
+    """A timeseries that a 1-rank run (a serial file: no mpio driver) created keeps growing on 2
+    ranks past a chunk boundary (256 rows). Its chunks must be allocated by every rank alike: a
+    serial file's default, allocation at the first write (rank 0's), made the first flush on 2
+    ranks fail in MPI_File_set_size."""
+    out = tmp_path / "serial"
+    every = ["output.timeseries_every=1"]
+    run("couette", out, 1, sets=every)  # 200 rows
+    run("couette", out, 2, sets=every + ["time.max_steps=300"], resume=True)
+    with h5py.File(out / "run.h5", "r") as f:
+        assert np.array_equal(f["timeseries/step"][...], np.arange(1, 301))
+        assert f.attrs["provenance_ranks_last"] == 2 and f["status"].attrs["state"] == "done"
+
+
 def test_resume_of_a_finished_run_does_nothing(runs, tmp_path):
     out = tmp_path / "again"
     shutil.copytree(runs("couette", 1), out)

@@ -110,8 +110,14 @@ class RunFile:
         for k, v in row.items():
             v = np.asarray(v, dtype=np.float64)
             if k not in g:
+                # chunks allocated when the dataset grows, by every rank alike: a serial
+                # (1-rank) file's default is to allocate them on first write, which only rank 0
+                # does, so a run resumed on more ranks saw two different file sizes and failed
+                # its first flush (MPI_File_set_size)
+                dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+                dcpl.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
                 g.create_dataset(k, shape=(0,) + v.shape, maxshape=(None,) + v.shape,
-                                 dtype=np.float64, chunks=(256,) + v.shape)
+                                 dtype=np.float64, chunks=(256,) + v.shape, dcpl=dcpl)
             d = g[k]
             n = d.shape[0]
             d.resize(n + 1, axis=0)
