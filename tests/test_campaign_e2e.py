@@ -124,7 +124,7 @@ def test_sigkill_mid_run_then_resubmit_matches_uninterrupted(tmp_path, capsys):
 @pytest.mark.slurm
 def test_job_reaching_its_time_limit_resumes_exactly(tmp_path, capsys):
     ensure_slurm()
-    p = _one_job(tmp_path, "limit", Re_p=0.15, strain_end=6.0)     # ~2 minutes of work
+    p = _one_job(tmp_path, "limit", Re_p=0.15, strain_end=4.0)     # ~80 s of work: past the 30 s warning
     ref = tmp_path / "ref"
     _submit_local(p, ref)
     root = tmp_path / "jobs"

@@ -1,7 +1,7 @@
 """The SPH building blocks, checked one by one against their definitions (shared/EQUATIONS.md):
 the Wendland C2 kernel, the sign of its gradient, the Tait law and its inverse, the sign of the
 delta-SPH term, and the central (angular-momentum-conserving) viscous term on two exact fields,
-both as plain formulas and through the real prange kernel ``kernels.cpu.fluid_rates``."""
+both as plain formulas and through the real prange pair loop (``kernels.cpu.fluid_rates_general``)."""
 from __future__ import annotations
 
 import math
@@ -95,7 +95,12 @@ def test_delta_sph_term_lowers_the_denser_particle():
 # -- the real kernel on a lattice patch ----------------------------------------------------------
 def _rates(x, y, vx, vy, rho, flags, nu=1e-6, delta=0.1, lo_shao=False, h_factor=H_FACTOR, dp=1e-4,
            rho0=1000.0, c0=1.0):
-    """Call kernels.cpu.fluid_rates on an all-fluid, all-owned set; results in input order."""
+    """Call the pair loop on an all-fluid, all-owned set; results in input order.
+
+    The general kernel (terms from the runtime flags), not a compiled variant: these patches
+    switch terms on and off freely, and each variant would cost a compilation in a cold cache
+    for nothing the general kernel does not show (test_term_specialisation checks that every
+    variant gives its rates)."""
     h = h_factor * dp
     n = len(x)
     prm = k.empty_params()
@@ -124,7 +129,7 @@ def _rates(x, y, vx, vy, rho, flags, nu=1e-6, delta=0.1, lo_shao=False, h_factor
     own = np.ones(n, np.int8)
     out = [np.zeros(n) for _ in range(6)]
     z = np.zeros(1)
-    k.fluid_rates(*S, kind, own, cell[perm], start, ncx, ncy, prm, flags, z, z, z, *out)
+    k.fluid_rates_general(*S, kind, own, cell[perm], start, ncx, ncy, prm, flags, z, z, z, *out)
     res = [np.empty(n) for _ in range(6)]
     for r_, o in zip(res, out):
         r_[perm] = o

@@ -99,7 +99,8 @@ def test_pair_loop_keeps_momentum_and_angular_momentum():
     x, y, mass = args[0], args[1], args[8]
     d2 = (x[:, None] - x) ** 2 + (y[:, None] - y) ** 2
     assert ((d2 < 4 * 0.05 ** 2).sum(1) - 1).max() > cpu.NB_CAP
-    bits = cpu.SPIN_VISCOSITY
+    # with delta-SPH (it moves density only): the variant the spin scenes run, not one of its own
+    bits = cpu.SPIN_VISCOSITY | cpu.DENSITY_DIFFUSION
     z = np.zeros(1)
     n = len(x)
     out = [np.full(n, np.nan) for _ in range(7)]
