@@ -128,8 +128,9 @@ def evaluate(runs, full):
     ref, note = reference_events()
     info = run.info
     # full size (D/dp = 40): the 10-15 %; the CI variant (D/dp = 8, under-resolved for a
-    # particle Reynolds number ~ 450) came within 7 % of every figure in its one run: 20 % bounds
-    tol_t, tol_v = (0.10, 0.15) if full else (0.20, 0.20)
+    # particle Reynolds number ~ 450) gives kiss +5.6 %, tumble +8.9 %, peaks 0.0 / +1.2 % with
+    # the outline contacts (2026-12-20; +6.6 % tumble with the clump-disc normal): 15 % bounds
+    tol_t, tol_v = (0.10, 0.15) if full else (0.15, 0.15)
     res = f"D/dp = {float(info['D_over_dp']):.3g}"
     # a swap forced by the floor (the pair landing side by side) is no tumbling: the lower disk
     # must still be more than a diameter above the floor when the order swaps
