@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# Run the test suite: `bash scripts/test.sh [pytest args...]`.
-#   bash scripts/test.sh                               # everything under tests/
+# Run the test suite: `bash scripts/test.sh [--full] [pytest args...]`.
+#   bash scripts/test.sh --full                        # every test (what CI runs)
+#   bash scripts/test.sh                               # the fast tier: not slow, slurm or cuda
 #   bash scripts/test.sh tests/test_environment.py -x  # given test paths replace the default tests/
 #   bash scripts/test.sh -m "not slurm"                # extra options go through to pytest
+# The fast tier leaves out the validation runs, the end-to-end campaigns, the Slurm tests and the
+# CUDA simulator (markers in pyproject.toml); a -m of your own or explicit test paths replace it.
 # Sources .stack/env.sh (written by scripts/setup.sh) when present.  Exit code 5 from pytest
 # (no test collected) is reported as a failure, never as success.
 set -euo pipefail
@@ -30,14 +33,19 @@ export PYTEST_TIMEOUT=${PYTEST_TIMEOUT:-1200}   # pytest-timeout's per-test defa
 
 # Test paths given on the command line replace the default `tests` (else pytest would run both).
 default=(tests)
+tier=(-m "not slow and not slurm and not cuda")
+rest=()
 for a in "$@"; do
   case "$a" in
+    --full) tier=(); continue ;;
+    -m|-m*) tier=() ;;
     -*) ;;
-    tests|tests/*|*.py|*.py::*) [ -e "${a%%::*}" ] && default=() ;;
+    tests|tests/*|*.py|*.py::*) [ -e "${a%%::*}" ] && { default=(); tier=(); } ;;
   esac
+  rest+=("$a")
 done
 
-args=(-q "${xdist[@]}" "${default[@]}" "$@")
+args=(-q "${xdist[@]}" "${tier[@]}" "${default[@]}" "${rest[@]}")
 echo "[test $(date +%H:%M:%S)] python -m pytest ${args[*]}   (NUMBA_NUM_THREADS=$NUMBA_NUM_THREADS)"
 rc=0
 python -m pytest "${args[@]}" || rc=$?
