@@ -14,6 +14,7 @@ from hpc_sphdem.kernels import cpu as _cpu_bits, host
 from hpc_sphdem.particles import FLUID, GRAIN, WALL, ParticleSet
 from hpc_sphdem.parallel.slabs import SlabDomain
 from hpc_sphdem.sph import free_surface
+from hpc_sphdem.sph.eos import sound_speed
 from hpc_sphdem.timestep import step_limits
 
 
@@ -59,7 +60,7 @@ class Physics:
         gs = scene.grains
         self.grains = gs is not None and gs.n > 0
         self.dem = self.grains and bool(gs.dem.get("enabled", True))
-        self.c0 = sph["c0"] if sph["c0"] is not None else sph["c0_factor"] * scene.v_max
+        self.c0 = sound_speed(sph, scene.v_max)
         self.bcoeff = self.c0 ** 2 * self.rho0 / self.gamma
         self.cfl = sph["cfl"]
         self.viscous_dt_factor = sph["viscous_dt_factor"]

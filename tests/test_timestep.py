@@ -38,3 +38,15 @@ def test_solver_step_in_a_viscous_bound_flow_is_kappa_h2_over_nu(cfl):
     h, nu = s.phys.h, cfg["fluid"]["nu"]
     assert s.dt_limits.binding(cfl) == "viscous"
     assert s.dt == pytest.approx(KAPPA_DEFAULT * h * h / nu, rel=1e-12)
+
+
+def test_sound_speed_rule():
+    """c0 is written once (sph/eos.py): the user's sph.c0 wins, else c0_factor x the scene's
+    reference speed, raised to a scene's own floor (the settling box's hydrostatic criterion)."""
+    from hpc_sphdem.sph.eos import sound_speed
+
+    assert sound_speed({"c0": None, "c0_factor": 10.0}, 0.03) == 10.0 * 0.03
+    assert sound_speed({"c0": 2.5, "c0_factor": 10.0}, 0.03) == 2.5
+    assert sound_speed({"c0": None, "c0_factor": 10.0}, 0.03, floor=0.5) == 0.5
+    assert sound_speed({"c0": None, "c0_factor": 10.0}, 0.03, floor=0.1) == 10.0 * 0.03
+    assert sound_speed({"c0": 0.2, "c0_factor": 10.0}, 0.03, floor=0.5) == 0.2  # the user's word

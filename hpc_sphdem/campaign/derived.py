@@ -14,10 +14,7 @@ import math
 from functools import lru_cache
 from typing import Any
 
-
-def bagnold(phi: float, density_ratio: float, Re_p: float) -> float:
-    """Eq. (18): Ba = phi / (1 - phi) * (rho_s / rho_f) * Re_p."""
-    return phi / (1.0 - phi) * density_ratio * Re_p
+from hpc_sphdem.diagnostics.dimensionless import bagnold  # noqa: F401  (the campaign's tables use it)
 
 
 def grain_count(phi: float, L_over_R: float, H_over_R: float) -> int:

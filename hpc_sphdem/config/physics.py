@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from hpc_sphdem.config.schema import ConfigError
+from hpc_sphdem.sph.eos import sound_speed
 
 
 # below this a grain still runs, but its drag and torque are coarse (a warning, not an error)
@@ -33,7 +34,7 @@ def check_mach(cfg, scene):
     v = float(scene.v_max)
     if not (v > 0 and _has_fluid(scene)):
         return
-    c0 = sph["c0"] if sph["c0"] is not None else sph["c0_factor"] * v
+    c0 = sound_speed(sph, v)
     mach = v / c0
     # 1e-9: the default c0_factor 10 sits exactly on Mach 0.1
     if mach <= lim * (1 + 1e-9):

@@ -14,6 +14,7 @@ import numpy as np
 
 from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import B, F, I, Section
+from hpc_sphdem.diagnostics.dimensionless import bagnold
 from hpc_sphdem.diagnostics.rheology import SuspensionDiagnostics
 from hpc_sphdem.scenes.base import Scene, channel_walls, fluid_block, lattice, spacing, with_grains
 from hpc_sphdem.scenes.grain_scenes import SHAPE, shape_from
@@ -98,11 +99,11 @@ class couette_suspension:
         else:
             gs, parts, phi_real = None, [fluid], 0.0
         mu_f = rho0 * nu
-        Ba = phi_real / (1 - phi_real) * prm["density_ratio"] * prm["Re_p"]
+        Ba = bagnold(phi_real, prm["density_ratio"], prm["Re_p"])
         t_end = cfg["time"]["t_end"] or prm["strain_end"] / gd
         info = {"phi_nominal": phi, "phi_realised": phi_real, "Re_p": prm["Re_p"],
                 "density_ratio": prm["density_ratio"], "Ba": Ba,
-                "Ba_nominal": phi / (1 - phi) * prm["density_ratio"] * prm["Re_p"] if phi < 1 else math.nan,
+                "Ba_nominal": bagnold(phi, prm["density_ratio"], prm["Re_p"]) if phi < 1 else math.nan,
                 "gamma_dot": gd, "U_wall": Uw, "shape": prm["shape"]["type"],
                 "AR": shape.aspect_ratio(), "CV": shape.convexity(), "R": R, "L": L, "H": H, "dp": dp,
                 "n_grains": n_grains, "mu_f": mu_f}

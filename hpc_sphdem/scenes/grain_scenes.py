@@ -11,6 +11,7 @@ from hpc_sphdem.config.schema import B, F, I, S, Section, Spec
 from hpc_sphdem.geometry.shapes import make_shape
 from hpc_sphdem.scenes.base import (Scene, box_walls, channel_walls, fluid_block, lattice, spacing,
                                     with_grains)
+from hpc_sphdem.sph.eos import sound_speed
 
 SHAPE = Section({
     "type": S("disk", ("disk", "ellipse", "sunflower", "polygon")),
@@ -162,7 +163,7 @@ class settling_disk:
         # Stokes-like estimate capped by the inertial terminal speed: sets c0
         v_term = min(math.sqrt(abs(rr - 1) * g * D), abs(rr - 1) * g * R * R / (4 * nu) + 1e-12)
         vmax = max(v_term, 1e-6)
-        c0 = cfg["sph"]["c0"] or cfg["sph"]["c0_factor"] * max(vmax, math.sqrt(g * H) / 10)
+        c0 = sound_speed(cfg["sph"], max(vmax, math.sqrt(g * H) / 10))
         B_ = c0 * c0 * rho0 / 7.0
         xf, yf = lattice(0.0, W, 0.0, H, dp)
         rho = rho0 * (1.0 + rho0 * g * (H - yf) / B_) ** (1.0 / 7.0)

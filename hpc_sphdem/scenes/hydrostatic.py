@@ -12,6 +12,7 @@ import math
 
 from hpc_sphdem.config.schema import B, F, Section
 from hpc_sphdem.scenes.base import Scene, box_walls, fluid_block, lattice, require_cells, spacing
+from hpc_sphdem.sph.eos import sound_speed
 
 
 class hydrostatic:
@@ -40,7 +41,7 @@ class hydrostatic:
         H = round(H / dp) * dp
         rho0 = cfg["fluid"]["rho0"]
         vmax = math.sqrt(g * H)
-        c0 = cfg["sph"]["c0"] or cfg["sph"]["c0_factor"] * vmax
+        c0 = sound_speed(cfg["sph"], vmax)
         B = c0 * c0 * rho0 / 7.0
         xf, yf = lattice(0.0, W, 0.0, H, dp)
         rho = rho0 * (1.0 + rho0 * g * (H - yf) / B) ** (1.0 / 7.0)

@@ -18,6 +18,7 @@ from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import F, S, Section
 from hpc_sphdem.scenes.base import Scene, box_walls, fluid_block, lattice, require_cells, spacing, with_grains
 from hpc_sphdem.scenes.grain_scenes import _GrainDiagnostics, shape_from
+from hpc_sphdem.sph.eos import sound_speed
 
 
 def settling_box(cfg, W, H, dp, shapes, centres, angles, g, v_expected, depth):
@@ -42,10 +43,8 @@ def settling_box(cfg, W, H, dp, shapes, centres, angles, g, v_expected, depth):
     rho0 = cfg["fluid"]["rho0"]
     f = cfg["sph"]["c0_factor"]
     full = prm["buoyancy"] == "hydrostatic"
-    c0 = f * v_expected
-    if full:
-        c0 = max(c0, math.sqrt(f * g * depth / max(abs(rr - 1.0), 1e-3)))
-    c0 = cfg["sph"]["c0"] or c0
+    c0 = sound_speed(cfg["sph"], v_expected,
+                     floor=math.sqrt(f * g * depth / max(abs(rr - 1.0), 1e-3)) if full else 0.0)
     xf, yf = lattice(0.0, W, 0.0, H, dp)
     rho = None
     if full:

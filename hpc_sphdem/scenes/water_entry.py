@@ -23,6 +23,7 @@ from hpc_sphdem.config.schema import F, Section
 from hpc_sphdem.geometry.shapes import make_shape
 from hpc_sphdem.scenes.base import Scene, box_walls, fluid_block, lattice, require_cells, spacing, with_grains
 from hpc_sphdem.scenes.grain_scenes import _GrainDiagnostics
+from hpc_sphdem.sph.eos import sound_speed
 
 
 def entry_speeds(g, drop_height, start_gap):
@@ -85,7 +86,7 @@ class water_entry:
         rho0 = cfg["fluid"]["rho0"]
         v0, vs, t_imp = entry_speeds(g, prm["drop_height"], gap)
         vmax = max(v0, math.sqrt(g * H))
-        c0 = cfg["sph"]["c0"] or cfg["sph"]["c0_factor"] * vmax
+        c0 = sound_speed(cfg["sph"], vmax)
         B = c0 * c0 * rho0 / 7.0
         xf, yf = lattice(0.0, W, 0.0, H, dp)
         rho = rho0 * (1.0 + rho0 * g * (H - yf) / B) ** (1.0 / 7.0)
