@@ -18,6 +18,7 @@ from mpi4py import MPI
 
 from hpc_sphdem import architecture
 from hpc_sphdem.config import ConfigError, dump_yaml
+from hpc_sphdem.diagnostics.base import Diagnostics
 from hpc_sphdem.io import hdf5, run_folder
 from hpc_sphdem.io.xdmf import write_xdmf
 from hpc_sphdem.particles import FLUID, ParticleSet
@@ -87,7 +88,8 @@ class Simulation:
         self.resume_hash = self.identity["resume_hash"]
         self.t_end = self.scene.t_end
         self.max_steps = cfg["time"]["max_steps"]
-        self.diag = getattr(self.scene, "diagnostics", None)
+        diag = getattr(self.scene, "diagnostics", None)
+        self.diag = diag if diag is not None else Diagnostics()
         self.stop_signal = 0
         self.run_file = None
         self.snap_index = 0
@@ -155,8 +157,7 @@ class Simulation:
         if "bottom" in names and "top" in names and self.scene.periodic_x:
             # fluid drags the fixed bottom wall along +x and holds the top back: average both
             row["tau_wall"] = 0.5 * (row["tau_bottom"] - row["tau_top"])
-        if self.diag is not None:
-            row.update(self.diag.row(self, row))
+        row.update(self.diag.row(self, row))
         return row
 
     # -- guards -----------------------------------------------------------------------------
@@ -201,8 +202,7 @@ class Simulation:
             if inside:
                 raise RunFailed(f"{inside} fluid particles entered a grain at step {s.step}, "
                                 f"t={s.t:.6g}: lower sph.cfl or raise sph.c0_factor")
-        if self.diag is not None and hasattr(self.diag, "check"):
-            self.diag.check(self)
+        self.diag.check(self)
 
     # -- checkpoints ------------------------------------------------------------------------
     def checkpoint(self):
@@ -217,8 +217,7 @@ class Simulation:
         rep = {"bounds": s.domain.bounds}
         if s.grains is not None:
             rep.update(s.grains.state_arrays())
-        if self.diag is not None and hasattr(self.diag, "state_arrays"):
-            rep.update({"diag_" + k: v for k, v in self.diag.state_arrays().items()})
+        rep.update({"diag_" + k: v for k, v in self.diag.state_arrays().items()})
         if self.run_file is not None:
             self.run_file.flush()
         hdf5.write_checkpoint(self.path("checkpoint.h5"), self.comm, dict(s.p.a), meta, rep)
@@ -253,8 +252,7 @@ class Simulation:
         self.snap_index = int(meta["snap_index"])
         if s.grains is not None:
             s.grains.load_state_arrays(rep)
-        if self.diag is not None and hasattr(self.diag, "load_state_arrays"):
-            self.diag.load_state_arrays({k[5:]: v for k, v in rep.items() if k.startswith("diag_")})
+        self.diag.load_state_arrays({k[5:]: v for k, v in rep.items() if k.startswith("diag_")})
         log.info("resumed from %s at step %d, t=%.6g", path, s.step, s.t)
 
     # -- the loop ---------------------------------------------------------------------------
@@ -334,7 +332,7 @@ class Simulation:
                     self.check_guards(row)
                     if self.run_file is not None:
                         self.run_file.append_timeseries(row)
-                    stop = self.diag.should_stop(self) if self.diag is not None and hasattr(self.diag, "should_stop") else None
+                    stop = self.diag.should_stop(self)
                     if stop:
                         end_reason = stop
                         break
@@ -365,7 +363,7 @@ class Simulation:
         if state == "timeout":
             self.checkpoint()
         elif state == "done":
-            if self.diag is not None and self.run_file is not None:
+            if self.run_file is not None:
                 self.diag.finalize(self, self.run_file, end_reason)
             self._maybe_snapshot(snaps, force=True)
             if out:

@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from hpc_sphdem.diagnostics import pairs, profiles
+from hpc_sphdem.diagnostics.base import Diagnostics
 from hpc_sphdem.diagnostics.stats import agree, detect_steady, mean_estimate
 from hpc_sphdem.particles import FLUID
 
@@ -40,7 +41,7 @@ def mean_fields(key, est, strain_step):
             f"{key}_neff": est.n_eff, f"{key}_tau": est.tau * strain_step, f"{key}_short": int(est.short)}
 
 
-class SuspensionDiagnostics:
+class SuspensionDiagnostics(Diagnostics):
     def __init__(self, L, H, R, gamma_dot, mu_f, rho_f, phi, Re_p, Ba, n_layers=250, n_theta=36,
                  steady_detect=True, strain_window=10.0, steady_window=5.0, strain_min=2.0,
                  rel_tol=0.02, strain_end=math.inf, shape=None, dp=None):

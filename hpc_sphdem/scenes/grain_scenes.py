@@ -8,6 +8,7 @@ import numpy as np
 
 from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import B, F, I, S, Section, Spec
+from hpc_sphdem.diagnostics.grains import CollisionDiagnostics, GrainDiagnostics, MomentumDiagnostics
 from hpc_sphdem.geometry.shapes import make_shape
 from hpc_sphdem.scenes.base import (Scene, box_walls, channel_walls, fluid_block, lattice, spacing,
                                     with_grains)
@@ -35,38 +36,6 @@ def shape_from(cfg_shape, R):
         return make_shape(spec)
     except ValueError as e:
         raise ConfigError(f"params.shape: {e}") from None
-
-
-class _GrainDiagnostics:
-    """Time series of grain 0 (position, velocity, angle, spin) and steady means at the end."""
-
-    def __init__(self, gamma_dot=None):
-        self.gamma_dot = gamma_dot
-
-    def row(self, sim, base=None):
-        g = sim.solver.grains
-        row = {"grain_x": g.pos[0, 0], "grain_y": g.pos[0, 1], "grain_vx": g.vel[0, 0],
-               "grain_vy": g.vel[0, 1], "grain_angle": g.angle[0], "grain_omega": g.omega[0]}
-        if g.n > 1:
-            row.update({"grain1_x": g.pos[1, 0], "grain1_y": g.pos[1, 1], "grain1_vx": g.vel[1, 0],
-                        "grain1_vy": g.vel[1, 1]})
-        if self.gamma_dot:
-            # Omega* > 0 for a grain turning with the shear (clockwise for du/dy > 0)
-            row["omega_star"] = -g.omega[0] / self.gamma_dot
-        return row
-
-    def finalize(self, sim, run_file, end_reason):
-        f = run_file.f
-        summ = f["diagnostics"].require_group("summary")
-        summ.attrs["end_reason"] = end_reason
-        ts = f["timeseries"]
-        if self.gamma_dot and "omega_star" in ts:
-            w = ts["omega_star"][...]
-            t = ts["t"][...]
-            tail = t >= t[-1] * 0.6
-            if tail.sum() >= 2:
-                summ.attrs["omega_star_mean"] = float(w[tail].mean())
-                summ.attrs["omega_star_sem"] = float(w[tail].std(ddof=1) / math.sqrt(tail.sum()))
 
 
 class shear_disk:
@@ -119,7 +88,7 @@ class shear_disk:
                    (0.0, 0.0), U, grains=gs, t_end=t_end,
                    info={"gamma_dot": gd, "R": R, "H": H, "L": L, "dp": dp, "Re_p": prm["Re_p"],
                          "aspect_ratio": shape.aspect_ratio(), "jeffery_period": _jeffery(shape, gd)})
-        sc.diagnostics = _GrainDiagnostics(gd)
+        sc.diagnostics = GrainDiagnostics(gd)
         return sc
 
 
@@ -177,7 +146,7 @@ class settling_disk:
                    parts + blocks, walls, (0.0, -g), max(vmax, c0 / cfg["sph"]["c0_factor"]),
                    hydrostatic=True, grains=gs, t_end=cfg["time"]["t_end"] or prm["t_default"],
                    info={"R": R, "W": W, "H": H, "dp": dp, "v_terminal_estimate": v_term})
-        sc.diagnostics = _GrainDiagnostics()
+        sc.diagnostics = GrainDiagnostics()
         return sc
 
 
@@ -215,7 +184,7 @@ class collision:
                    v, grains=gs, t_end=cfg["time"]["t_end"] or t_end,
                    info={"R": R, "dp": dp, "speed": v, "e_input": cfg["dem"]["e"],
                          "hertz_contact_time": _hertz_time(gs, cfg, 2 * v)})
-        sc.diagnostics = _CollisionDiagnostics(2 * v)
+        sc.diagnostics = CollisionDiagnostics(2 * v)
         return sc
 
 
@@ -227,57 +196,6 @@ def _hertz_time(gs, cfg, v):
     M = m[0] * m[1] / (m[0] + m[1])
     Rs = gs.radius_eq[0] * gs.radius_eq[1] / (gs.radius_eq[0] + gs.radius_eq[1])
     return dem.hertz_contact_time(M, Rs, E_star, v)
-
-
-class _CollisionDiagnostics(_GrainDiagnostics):
-    def __init__(self, v_in):
-        super().__init__(None)
-        self.v_in = v_in
-        self.t_first = None
-        self.t_last = None
-
-    def row(self, sim, base=None):
-        g = sim.solver.grains
-        touching = bool(np.abs(g.f_contact).max() > 0)
-        if touching:
-            if self.t_first is None:
-                self.t_first = sim.t
-            self.t_last = sim.t
-        r = super().row(sim, base)
-        r["in_contact"] = float(touching)
-        return r
-
-    def finalize(self, sim, run_file, end_reason):
-        super().finalize(sim, run_file, end_reason)
-        g = sim.solver.grains
-        summ = run_file.f["diagnostics"]["summary"]
-        v_out = g.vel[1, 0] - g.vel[0, 0]
-        summ.attrs["restitution"] = float(v_out / self.v_in)
-        if self.t_first is not None:
-            summ.attrs["contact_duration"] = float(self.t_last - self.t_first)
-
-
-class _MomentumDiagnostics(_GrainDiagnostics):
-    """Adds the total linear momentum, fluid (m v) + grains (M V), and the largest single momentum."""
-
-    def row(self, sim, base=None):
-        s = sim.solver
-        a = s.p.a
-        fl = a["kind"] == 0
-        m = a["mass"][fl]
-        px, py = m * a["vx"][fl], m * a["vy"][fl]
-        pmax = float(np.sqrt(px * px + py * py).max()) if fl.any() else 0.0
-        # grain state is replicated: rank 0 adds it once
-        vec = np.array([px.sum(), py.sum()])
-        if s.comm.Get_rank() == 0:
-            vec += (s.grains.mass[:, None] * s.grains.vel).sum(0)
-        vec = s.allreduce_sum(vec)
-        g = s.grains
-        pmax = max(s.allreduce_max(pmax), float((g.mass * np.hypot(g.vel[:, 0], g.vel[:, 1])).max()))
-        r = super().row(sim, base)
-        r.update({"momentum_x": vec[0], "momentum_y": vec[1], "momentum_max_particle": pmax,
-                  "contact_force_max": float(np.abs(g.f_contact).max())})
-        return r
 
 
 class periodic_box:
@@ -345,5 +263,5 @@ class periodic_box:
                    grains=gs, t_end=cfg["time"]["t_end"] or prm["t_default"],
                    info={"W": W, "H": H, "R": R, "dp": dp, "grains": ng})
         if gs is not None:
-            sc.diagnostics = _MomentumDiagnostics()
+            sc.diagnostics = MomentumDiagnostics()
         return sc

@@ -16,8 +16,9 @@ import numpy as np
 
 from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import F, S, Section
+from hpc_sphdem.diagnostics.grains import SettlingDiagnostics
 from hpc_sphdem.scenes.base import Scene, box_walls, fluid_block, lattice, require_cells, spacing, with_grains
-from hpc_sphdem.scenes.grain_scenes import _GrainDiagnostics, shape_from
+from hpc_sphdem.scenes.grain_scenes import shape_from
 from hpc_sphdem.sph.eos import sound_speed
 
 
@@ -63,29 +64,6 @@ def settling_box(cfg, W, H, dp, shapes, centres, angles, g, v_expected, depth):
 BUOYANCY = S("reduced", ("reduced", "hydrostatic"),
              doc="reduced: grains fall under (1 - rho_f/rho_s) g in a fluid without body force; "
                  "hydrostatic: gravity on fluid and grains")
-
-
-class _SettlingDiagnostics(_GrainDiagnostics):
-    """Grain 0 (and grain 1) positions, velocities, angles and spins in the time series; the run
-    ends early once every grain centre is below ``stop_y`` (the rest would be the approach to
-    the floor, which no benchmark compares)."""
-
-    def __init__(self, stop_y=None):
-        super().__init__(None)
-        self.stop_y = stop_y
-
-    def should_stop(self, sim):
-        if self.stop_y is not None and np.all(sim.solver.grains.pos[:, 1] < self.stop_y):
-            return "reached_stop_height"
-        return None
-
-    def row(self, sim, base=None):
-        r = super().row(sim, base)
-        g = sim.solver.grains
-        if g.n > 1:
-            r["grain1_angle"] = g.angle[1]
-            r["grain1_omega"] = g.omega[1]
-        return r
 
 
 class dkt:
@@ -156,7 +134,7 @@ class dkt:
                    info={"R": R, "D": D, "W": W, "H": H, "dp": dp, "D_over_dp": D / dp,
                          "x_lead0": gs.pos[0, 0], "x_trail0": gs.pos[1, 0], "y_lead0": gs.pos[0, 1],
                          "y_trail0": gs.pos[1, 1]})
-        sc.diagnostics = _SettlingDiagnostics()
+        sc.diagnostics = SettlingDiagnostics()
         return sc
 
 
@@ -216,7 +194,7 @@ class ellipse_settling:
                    grains=gs, t_end=cfg["time"]["t_end"] or prm["t_default"],
                    info={"L": L, "H": H, "dp": dp, "L_over_dp": L / dp, "a": a, "b": b,
                          "x0": centre[0], "y0": y0, "theta0_deg": prm["theta0_deg"]})
-        sc.diagnostics = _SettlingDiagnostics(prm["stop_above_bottom_over_L"] * L)
+        sc.diagnostics = SettlingDiagnostics(prm["stop_above_bottom_over_L"] * L)
         return sc
 
 

@@ -10,54 +10,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import F, I, Section
+from hpc_sphdem.diagnostics.grains import PairDiagnostics
+from hpc_sphdem.diagnostics.obstacle import ObstacleDiagnostics
 from hpc_sphdem.grains import FIXED
-from hpc_sphdem.particles import FLUID
 from hpc_sphdem.scenes.base import Scene, channel_walls, fluid_block, lattice, spacing, with_grains
-from hpc_sphdem.scenes.grain_scenes import SHAPE, _GrainDiagnostics, shape_from
-
-
-def _tail_mean(t, v, frac):
-    tail = t >= t[-1] * (1.0 - frac)
-    return float(v[tail].mean()) if tail.any() else float("nan")
-
-
-class _ObstacleDiagnostics:
-    """Drag on the fixed body and the superficial velocity (fluid volume flux / cell area);
-    ``finalize`` stores their means over the last ``tail`` of the run and how much the flux still
-    drifted between the last two tenths (the steady-state check)."""
-
-    tail = 0.1
-
-    def __init__(self, cell_area):
-        self.cell_area = cell_area
-
-    def row(self, sim, base=None):
-        s = sim.solver
-        a = s.p.a
-        fl = a["kind"] == FLUID
-        vol = a["mass"][fl] / a["rho"][fl]
-        q = s.allreduce_sum(np.array([float(np.sum(vol * a["vx"][fl])), float(np.sum(vol))]))
-        g = s.grains
-        return {"drag_x": g.f_hydro[0, 0], "drag_y": g.f_hydro[0, 1], "torque": g.t_hydro[0],
-                "u_superficial": q[0] / self.cell_area, "fluid_area": q[1]}
-
-    def finalize(self, sim, run_file, end_reason):
-        summ = run_file.f["diagnostics"].require_group("summary")
-        summ.attrs["end_reason"] = end_reason
-        ts = run_file.f["timeseries"]
-        t = ts["t"][...]
-        if len(t) < 20:
-            return
-        for k in ("drag_x", "drag_y", "u_superficial", "fluid_area"):
-            summ.attrs[f"{k}_mean"] = _tail_mean(t, ts[k][...], self.tail)
-        u = ts["u_superficial"][...]
-        last = _tail_mean(t, u, 0.1)
-        before = float(u[(t >= 0.8 * t[-1]) & (t < 0.9 * t[-1])].mean())
-        summ.attrs["u_drift"] = abs(last - before) / max(abs(last), 1e-300)
+from hpc_sphdem.scenes.grain_scenes import SHAPE, shape_from
 
 
 def _fixed_body_cell(cfg, side, shape, angle, slip):
@@ -147,7 +106,7 @@ class cylinder_array:
                    info={"a": a, "R": prm["R"], "dp": dp, "g": g, "nu": nu, "phi": phi,
                          "phi_realised": float(gs.area[0] / (a * a)), "R_over_dp": prm["R"] / dp},
                    fluid_ylim=(0.0, a))
-        sc.diagnostics = _ObstacleDiagnostics(a * a)
+        sc.diagnostics = ObstacleDiagnostics(a * a)
         return sc
 
 
@@ -188,63 +147,8 @@ class sunflower_flow:
                    info={"L": L, "R": prm["R"], "dp": dp, "g": g, "nu": nu,
                          "solid_area": float(gs.area[0]), "r_max": shape.bounding_radius()},
                    fluid_ylim=(0.0, L))
-        sc.diagnostics = _ObstacleDiagnostics(L * L)
+        sc.diagnostics = ObstacleDiagnostics(L * L)
         return sc
-
-
-class _PairDiagnostics(_GrainDiagnostics):
-    """Separation of the two disks (x wrapped to the nearest image) and the outcome: 'passed' when
-    they have swapped sides along x, 'reversed' when they approached and then receded again
-    without passing (disk 0 started at -Lx on the upper side, disk 1 at +Lx below)."""
-
-    def __init__(self, gamma_dot, period, lx, R, stop):
-        super().__init__(None)
-        self.gd, self.period, self.lx, self.R, self.stop = gamma_dot, period, lx, R, stop
-        self.dx_min = math.inf
-        self.gap_min = math.inf
-        self.outcome = "undecided"
-
-    def _sep(self, g):
-        dx = g.pos[1, 0] - g.pos[0, 0]
-        dx -= self.period * round(dx / self.period)
-        return dx, g.pos[1, 1] - g.pos[0, 1]
-
-    def row(self, sim, base=None):
-        g = sim.solver.grains
-        r = super().row(sim, base)
-        dx, dy = self._sep(g)
-        self.dx_min = min(self.dx_min, dx)
-        self.gap_min = min(self.gap_min, math.hypot(dx, dy) - 2 * self.R)
-        if self.outcome == "undecided":
-            if dx < -0.5 * self.lx:
-                self.outcome = "passed"
-            # a passing pair closes in monotonically; any clear re-opening is the U-turn
-            elif dx > 0 and dx > self.dx_min + 0.1 * self.lx:
-                self.outcome = "reversed"
-        r.update({"dx": dx, "dy": dy, "strain": sim.t * self.gd})
-        return r
-
-    def should_stop(self, sim):
-        if self.stop and self.outcome != "undecided":
-            return self.outcome
-        return None
-
-    def state_arrays(self):
-        code = {"undecided": 0, "passed": 1, "reversed": 2}[self.outcome]
-        return {"pair": np.array([self.dx_min, self.gap_min, code], float)}
-
-    def load_state_arrays(self, rep):
-        if "pair" in rep:
-            self.dx_min, self.gap_min = float(rep["pair"][0]), float(rep["pair"][1])
-            self.outcome = ("undecided", "passed", "reversed")[int(rep["pair"][2])]
-
-    def finalize(self, sim, run_file, end_reason):
-        summ = run_file.f["diagnostics"].require_group("summary")
-        summ.attrs["end_reason"] = end_reason
-        summ.attrs["outcome"] = self.outcome
-        summ.attrs["dx_min"] = self.dx_min
-        summ.attrs["gap_min"] = self.gap_min
-        summ.attrs["strain_end"] = sim.t * self.gd
 
 
 class pair_shear:
@@ -308,5 +212,5 @@ class pair_shear:
                    info={"gamma_dot": gd, "R": R, "L": L, "H": H, "dp": dp, "unit": u,
                          "Lx": prm["Lx"], "Ly": prm["Ly"], "Re_p": prm["Re_p"], "R_over_dp": R / dp},
                    fluid_ylim=(0.0, H))
-        sc.diagnostics = _PairDiagnostics(gd, L, lx, R, bool(prm["stop_when_decided"]))
+        sc.diagnostics = PairDiagnostics(gd, L, lx, R, bool(prm["stop_when_decided"]))
         return sc

@@ -20,9 +20,9 @@ import math
 
 from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import F, Section
+from hpc_sphdem.diagnostics.grains import EntryDiagnostics
 from hpc_sphdem.geometry.shapes import make_shape
 from hpc_sphdem.scenes.base import Scene, box_walls, fluid_block, lattice, require_cells, spacing, with_grains
-from hpc_sphdem.scenes.grain_scenes import _GrainDiagnostics
 from hpc_sphdem.sph.eos import sound_speed
 
 
@@ -31,20 +31,6 @@ def entry_speeds(g, drop_height, start_gap):
     v0 = math.sqrt(2.0 * g * drop_height)
     vs = math.sqrt(2.0 * g * max(drop_height - start_gap, 0.0))
     return v0, vs, (v0 - vs) / g if g > 0 else 0.0
-
-
-class _EntryDiagnostics(_GrainDiagnostics):
-    def __init__(self, surface, radius):
-        super().__init__()
-        self.surface = surface
-        self.radius = radius
-
-    def row(self, sim, base=None):
-        row = super().row(sim, base)
-        s = sim.solver
-        row["depth"] = self.surface - (row["grain_y"] - self.radius)
-        row["fluid_escaped"] = float(s.allreduce_sum([float(s.n_escaped)])[0])
-        return row
 
 
 class water_entry:
@@ -106,5 +92,5 @@ class water_entry:
         sc = Scene("water_entry", dp, (-nl * dp, W + nl * dp, -nl * dp, top), False,
                    parts + blocks, walls, (0.0, -g), vmax, hydrostatic=True, grains=gs,
                    t_end=t_end, info=info, free_surface=True)
-        sc.diagnostics = _EntryDiagnostics(H, r_eff)
+        sc.diagnostics = EntryDiagnostics(H, r_eff)
         return sc
