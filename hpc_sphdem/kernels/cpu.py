@@ -1,4 +1,8 @@
-"""CPU kernels: thin prange loops around the shared formulas of hpc_sphdem.sph.formulas.
+"""CPU kernels: thin prange loops around the row bodies of kernels/rows.py and the shared formulas.
+
+Each pass but the symmetric pair loops is a ``prange`` over rows that calls its row body from
+kernels/rows.py (compiled here with ``njit(inline="always")``; kernels/cuda.py compiles the same
+text for the device), so this file holds loop shells, the flag bits and the pair loops.
 
 Gather, not scatter (DESIGN.md), except in the two loops that dominate a step: each particle
 sums over its neighbours and writes only itself, so the loops need no atomics. ``fluid_rates``
@@ -45,10 +49,13 @@ import types
 import numpy as np
 from numba import njit, prange
 
+from hpc_sphdem.kernels import rows
+# re-exported: the one layout of every backend
+from hpc_sphdem.kernels.rows import (  # noqa: F401
+    FLUID, GRAIN, N_PARAMS, P_BCOEFF, P_C0, P_CI_DP2, P_CS_DP2, P_DELTA, P_ETA2, P_GAMMA, P_GX, P_GY,
+    P_H, P_NU, P_NU_C, P_RHO0, WALL)
 from hpc_sphdem.sph import formulas as fm
 from hpc_sphdem.sph import pair_body as pb
-from hpc_sphdem.sph import pair_moments as pm
-from hpc_sphdem.sph import solid_spin
 
 # LLVM's fast-math flags without reassociation ('reassoc'): with it, a kernel compiled in the
 # running process and the same kernel loaded from numba's on-disk cache sum in different orders
@@ -78,10 +85,19 @@ spin_torque_term = njit(**_inline)(fm.spin_torque_term)
 _builds = {nm: globals()[nm] for nm in pb.FORMULAS}
 _pair_momentum = njit(**_inline)(pb.rebind(pb.pair_momentum, **_builds))
 _pair_continuity = njit(**_inline)(pb.rebind(pb.pair_continuity, **_builds))
-
-FLUID = 0
-WALL = 1
-GRAIN = 2
+# the row bodies of every loop below (kernels/rows.py), inlined into their prange loops
+_rows = rows.build(njit(**_inline), no_slip_velocity=no_slip_velocity,
+                   position_divergence_term=position_divergence_term,
+                   shear_moment_term=shear_moment_term, sps_stress=sps_stress, wendland_f=f_kernel,
+                   wendland_f_q=wendland_f_q, wendland_w=w_kernel, pair_momentum=_pair_momentum,
+                   pair_continuity=_pair_continuity)
+(_cell_of, _kernel_scalars, _cell_block, _separation, _extrapolate_solid_row,
+ _extrapolate_spin_row, _sps_row, _surface_divergence_row, _shear_moment_row, _grain_moment_row,
+ _consts, _add_pair, _fold_sums, _store_rates, _halo_rates) = (_rows[k] for k in (
+    "cell_of", "kernel_scalars", "cell_block", "separation", "extrapolate_solid_row",
+    "extrapolate_spin_row", "sps_row", "surface_divergence_row", "shear_moment_row",
+    "grain_moment_row", "pair_consts", "add_pair", "fold_sums", "store_rates", "halo_rates"))
+_ZERO_SUMS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # (ax, ay, drho, gcx, gcy, vsig, spin rate)
 
 # flag bits
 DENSITY_DIFFUSION = 1
@@ -107,11 +123,6 @@ LOCAL_VISC_NORM = 128
 # and exact angular momentum like the central form, for fluid, walls and grains alike
 SPIN_VISCOSITY = 256
 
-# params layout (float64 array)
-P_H, P_NU, P_ETA2, P_RHO0, P_C0, P_DELTA, P_GX, P_GY, P_BCOEFF, P_GAMMA, P_CS_DP2, P_CI_DP2 = range(12)
-P_NU_C = 12  # nu of the central form (normalised for it); P_NU: of the Lo & Shao form if active
-N_PARAMS = 13
-
 
 @njit(cache=True)
 def cell_sort(x, y, x0, y0, inv_cs, ncx, ncy, cell, start, perm):
@@ -121,11 +132,7 @@ def cell_sort(x, y, x0, y0, inv_cs, ncx, ncy, cell, start, perm):
     for c in range(ncell + 1):
         start[c] = 0
     for i in range(n):
-        cx = int((x[i] - x0) * inv_cs)
-        cy = int((y[i] - y0) * inv_cs)
-        cx = min(max(cx, 0), ncx - 1)
-        cy = min(max(cy, 0), ncy - 1)
-        c = cy * ncx + cx
+        c = _cell_of(x, y, i, x0, y0, inv_cs, ncx, ncy)
         cell[i] = c
         start[c + 1] += 1
     for c in range(ncell):
@@ -140,202 +147,51 @@ def cell_sort(x, y, x0, y0, inv_cs, ncx, ncy, cell, start, perm):
 @njit(cache=True, parallel=True)
 def extrapolate_solids(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cell, start, ncx,
                        ncy, params, p_out, vex_out, vey_out):
-    """Adami, Hu & Adams (2012) wall/solid values from the surrounding fluid.
-
-    p_s = [sum_f p_f W + (g - a_s) . sum_f rho_f (x_s - x_f) W] / sum_f W. No-slip velocity: the
-    fluid's velocity relative to the body, mirrored through the solid particle. Adami's 2 v_s - v~
-    (v~ the Shepard average of the fluid velocity) assumes a translating wall; for a body turning
-    at omega the body velocity at the fluid's mean position differs from v_s by omega x (x~ - x_s),
-    so v_e = 2 v_s - v~ - omega x (x_s - x~). Without it a free disk in shear over-spins
-    (Omega* = 0.9 instead of 0.5). Fluid rows keep p, v.
-    """
-    h = params[P_H]
-    gx = params[P_GX]
-    gy = params[P_GY]
-    support2 = 4.0 * h * h
-    n = x.shape[0]
-    for i in prange(n):
-        if kind[i] == FLUID or own[i] == 0:
-            p_out[i] = p[i]
-            vex_out[i] = vx[i]
-            vey_out[i] = vy[i]
-            continue
-        sw = 0.0
-        sp = 0.0
-        srx = 0.0
-        sry = 0.0
-        svx = 0.0
-        svy = 0.0
-        sdx = 0.0
-        sdy = 0.0
-        c = cell[i]
-        cx = c % ncx
-        cy = c // ncx
-        kx0 = max(cx - 1, 0)
-        kx1 = min(cx + 1, ncx - 1)
-        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            row = ky * ncx
-            for j in range(start[row + kx0], start[row + kx1 + 1]):
-                if kind[j] != FLUID:
-                    continue
-                dx = x[i] - x[j]
-                dy = y[i] - y[j]
-                r2 = dx * dx + dy * dy
-                if r2 >= support2:
-                    continue
-                wij = w_kernel(math.sqrt(r2), h)
-                sw += wij
-                sp += p[j] * wij
-                srx += rho[j] * dx * wij
-                sry += rho[j] * dy * wij
-                svx += vx[j] * wij
-                svy += vy[j] * wij
-                sdx += dx * wij
-                sdy += dy * wij
-        if sw > 0.0:
-            p_out[i] = (sp + (gx - acc_x[i]) * srx + (gy - acc_y[i]) * sry) / sw
-            vex_out[i], vey_out[i] = no_slip_velocity(vx[i], vy[i], svx, svy, sdx, sdy, sw,
-                                                      omega[i])
-        else:
-            p_out[i] = 0.0
-            vex_out[i] = vx[i]
-            vey_out[i] = vy[i]
-
-
-_solid_spin_row = njit(**_inline)(pb.rebind(solid_spin.solid_spin_row, wendland_w=w_kernel))
+    """Adami, Hu & Adams (2012) wall/solid pressure and no-slip velocity of every owned solid row
+    from the surrounding fluid (kernels/rows.py: extrapolate_solid_row); fluid rows keep p, v."""
+    for i in prange(x.shape[0]):
+        _extrapolate_solid_row(i, x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cell,
+                               start, ncx, ncy, params, p_out, vex_out, vey_out)
 
 
 @njit(cache=True, parallel=True)
 def extrapolate_spin(x, y, spin, kind, own, cell, start, ncx, ncy, params, slip, out):
     """Spin of every owned row for the spin form: a fluid row's own, a solid's continued from
-    the fluid around it (sph/solid_spin.py); slip: 1 on the rows of free-slip walls (or empty)."""
-    h = params[P_H]
-    any_slip = slip.shape[0] > 0
+    the fluid around it (kernels/rows.py: extrapolate_spin_row); slip: 1 on the rows of
+    free-slip walls (or empty)."""
     for i in prange(x.shape[0]):
-        if kind[i] == FLUID or own[i] == 0:
-            out[i] = spin[i]
-        else:
-            mirror = any_slip and slip[i] != 0
-            out[i] = _solid_spin_row(i, x, y, spin, kind, cell, start, ncx, ncy, h, mirror)
+        _extrapolate_spin_row(i, x, y, spin, kind, own, cell, start, ncx, ncy, params, slip, out)
 
 
 @njit(cache=True, parallel=True)
 def velocity_gradient_sps(x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, ncy, params,
                           txx, txy, tyy):
-    """SPS stress of each owned fluid particle from its SPH velocity gradient."""
-    h = params[P_H]
-    support2 = 4.0 * h * h
-    n = x.shape[0]
-    for i in prange(n):
-        txx[i] = 0.0
-        txy[i] = 0.0
-        tyy[i] = 0.0
-        if kind[i] != FLUID or own[i] == 0:
-            continue
-        dudx = 0.0
-        dudy = 0.0
-        dvdx = 0.0
-        dvdy = 0.0
-        c = cell[i]
-        cx = c % ncx
-        cy = c // ncx
-        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            for kx in range(max(cx - 1, 0), min(cx + 2, ncx)):
-                cc = ky * ncx + kx
-                for j in range(start[cc], start[cc + 1]):
-                    if j == i:
-                        continue
-                    dx = x[i] - x[j]
-                    dy = y[i] - y[j]
-                    r2 = dx * dx + dy * dy
-                    if r2 >= support2:
-                        continue
-                    f = f_kernel(math.sqrt(r2), h)
-                    vol = mass[j] / rho[j]
-                    # grad v_i ~ sum_j V_j (v_j - v_i) (x) grad_i W_ij
-                    du = vx[j] - vx[i]
-                    dv = vy[j] - vy[i]
-                    dudx += vol * du * f * dx
-                    dudy += vol * du * f * dy
-                    dvdx += vol * dv * f * dx
-                    dvdy += vol * dv * f * dy
-        sxx = dudx
-        syy = dvdy
-        sxy = 0.5 * (dudy + dvdx)
-        a, b, d = sps_stress(sxx, sxy, syy, rho[i], params[P_CS_DP2], params[P_CI_DP2])
-        txx[i] = a
-        txy[i] = b
-        tyy[i] = d
+    """SPS stress of each owned fluid particle from its SPH velocity gradient (kernels/rows.py:
+    sps_row)."""
+    for i in prange(x.shape[0]):
+        _sps_row(i, x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, ncy, params, txx, txy,
+                 tyy)
 
 
 @njit(cache=True, parallel=True)
 def surface_divergence(x, y, vol, kind, own, cell, start, ncx, ncy, params, divr):
     """div r of each owned fluid particle over every neighbour (walls and grains included, so a
-    particle next to a solid is not taken for a surface one); solids and halo rows get 2."""
-    h = params[P_H]
-    inv_h = 1.0 / h
-    fk = -5.0 * fm.ALPHA_2D / (h * h * h * h)
-    support2 = 4.0 * h * h
-    n = x.shape[0]
-    for i in prange(n):
-        if kind[i] != FLUID or own[i] == 0:
-            divr[i] = 2.0
-            continue
-        s = 0.0
-        c = cell[i]
-        cx = c % ncx
-        cy = c // ncx
-        kx0 = max(cx - 1, 0)
-        kx1 = min(cx + 1, ncx - 1)
-        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            row = ky * ncx
-            for j in range(start[row + kx0], start[row + kx1 + 1]):
-                if j == i:
-                    continue
-                dx = x[i] - x[j]
-                dy = y[i] - y[j]
-                r2 = dx * dx + dy * dy
-                if r2 >= support2:
-                    continue
-                s += position_divergence_term(vol[j], wendland_f_q(math.sqrt(r2) * inv_h, fk), r2)
-        divr[i] = s
+    particle next to a solid is not taken for a surface one); solids and halo rows get 2
+    (kernels/rows.py: surface_divergence_row)."""
+    for i in prange(x.shape[0]):
+        _surface_divergence_row(i, x, y, vol, kind, own, cell, start, ncx, ncy, params, divr)
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def shear_moment_gather(x, y, vol, own, cell, start, ncx, ncy, params, out):
-    """M_i of every owned row over all its neighbours (fluid and solid: the full support, so a
-    row next to a wall or a grain sees the same kind of lattice sum as one inside the fluid).
+    """M_i of every owned row over all its neighbours, fluid and solid (kernels/rows.py:
+    shear_moment_row).
 
-    No test in the inner loop: j = i adds 0 (x_ij = 0) and so does a j outside the support
-    (F = 0), so each neighbour row is one plain sum that LLVM vectorises (error_model="numpy":
-    no ZeroDivisionError branch; r^2 + eta^2 > 0).
+    The row's inner loop has no test, so each neighbour row is one plain sum that LLVM vectorises
+    (error_model="numpy": no ZeroDivisionError branch; r^2 + eta^2 > 0).
     """
-    h = params[P_H]
-    inv_h = 1.0 / h
-    fk = -5.0 * fm.ALPHA_2D / (h * h * h * h)
-    eta2 = params[P_ETA2]
-    n = x.shape[0]
-    for i in prange(n):
-        if own[i] == 0:
-            out[i] = 0.0
-            continue
-        s = 0.0
-        xi = x[i]
-        yi = y[i]
-        c = cell[i]
-        cx = c % ncx
-        cy = c // ncx
-        kx0 = max(cx - 1, 0)
-        kx1 = min(cx + 1, ncx - 1)
-        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            row = ky * ncx
-            for j in range(start[row + kx0], start[row + kx1 + 1]):
-                dx = xi - x[j]
-                dy = yi - y[j]
-                r2 = dx * dx + dy * dy
-                s += shear_moment_term(vol[j], wendland_f_q(math.sqrt(r2) * inv_h, fk), dx, dy,
-                                       1.0 / (r2 + eta2))
-        out[i] = s
+    for i in prange(x.shape[0]):
+        _shear_moment_row(i, x, y, vol, own, cell, start, ncx, ncy, params, out)
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
@@ -344,34 +200,23 @@ def shear_moment(x, y, vol, own, cell, start, ncx, ncy, params, out):
     fluid_rates_sym_general: each pair once, j's share scattered to rows of the same parity
     (see there why that needs no atomics); x_ij (x) x_ij is even, so both ends add the same term
     with the other's volume."""
-    h = params[P_H]
-    inv_h = 1.0 / h
-    fk = -5.0 * fm.ALPHA_2D / (h * h * h * h)
-    eta2 = params[P_ETA2]
+    _, inv_h, fk, eta2, _ = _kernel_scalars(params)
     n = x.shape[0]
     acc = np.zeros(n)
     for parity in range(2):
         for ry in prange((ncy - parity + 1) // 2):
             cy = parity + 2 * ry
             row = cy * ncx
-            nrow = row + ncx
             for cx in range(ncx):
                 c = row + cx
-                e0 = start[row + min(cx + 1, ncx - 1) + 1]
-                b1 = 0
-                e1 = 0
-                if cy + 1 < ncy:
-                    b1 = start[nrow + max(cx - 1, 0)]
-                    e1 = start[nrow + min(cx + 1, ncx - 1) + 1]
+                e0, b1, e1 = _half_shell(start, cx, cy, ncx, ncy)
                 for i in range(start[c], start[c + 1]):
                     xi = x[i]
                     yi = y[i]
                     voli = vol[i]
                     s = 0.0
                     for seg in range(2):
-                        jb = i + 1 if seg == 0 else b1
-                        je = e0 if seg == 0 else e1
-                        for j in range(jb, je):
+                        for j in range(i + 1 if seg == 0 else b1, e0 if seg == 0 else e1):
                             # no test: a j outside the support adds 0 (F = 0), and a
                             # halo-halo pair only feeds halo rows, which are not kept; a plain
                             # sum over a contiguous j range that LLVM can vectorise
@@ -386,16 +231,6 @@ def shear_moment(x, y, vol, own, cell, start, ncx, ncy, params, out):
         out[i] = acc[i] if own[i] != 0 else 0.0
 
 
-@njit(cache=True, inline="always")
-def _loop_constants(params):
-    """The pair loops' scalars: h, 1/h, the kernel's F constant, nu (Lo & Shao), eta^2,
-    delta h c0, gravity and 1/c0^2."""
-    h = params[P_H]
-    c0 = params[P_C0]
-    return (h, 1.0 / h, -5.0 * fm.ALPHA_2D / (h * h * h * h), params[P_NU], params[P_ETA2],
-            params[P_DELTA] * h * c0, params[P_GX], params[P_GY], 1.0 / (c0 * c0))
-
-
 NB_CAP = 128  # neighbour buffer per particle; a fuller neighbourhood is processed in chunks
 
 
@@ -406,15 +241,6 @@ def _terms(flags, params):
     return ((flags & DENSITY_DIFFUSION) != 0, (flags & HYDROSTATIC_DIFFUSION) != 0,
             (flags & SPS) != 0, (flags & SHIFTING) != 0, (flags & LO_SHAO) != 0,
             (flags & MIXED_VISCOSITY) != 0, local, (flags & SPIN_VISCOSITY) != 0)
-
-
-@njit(cache=True, inline="always")
-def _consts(params):
-    """pair_body's run constants: (nu, nu_c, h, delta h c0, gx, gy, 1/c0^2)."""
-    h = params[P_H]
-    c0 = params[P_C0]
-    return (params[P_NU], params[P_NU_C], h, params[P_DELTA] * h * c0, params[P_GX],
-            params[P_GY], 1.0 / (c0 * c0))
 
 
 @njit(cache=True, inline="always")
@@ -447,33 +273,15 @@ def _pair_sums(i, nb, m, x, y, vx, vy, vvx, vvy, rho, p, mass, vol, fl, txx, txy
     consts = _consts(params)
     me = _row(i, mass, vol, rho, 1.0 / rho[i], p, vvx, vvy, vx, vy, fl, kind, params, spin, txx,
               txy, tyy, terms)
-    xi = x[i]
-    yi = y[i]
-    axi = 0.0
-    ayi = 0.0
-    dri = 0.0
-    gxi = 0.0
-    gyi = 0.0
-    sri = 0.0
+    sums = (0.0, 0.0, 0.0, 0.0, 0.0, vs, 0.0)
     for q in range(m):
         j = nb[q]
-        dx = xi - x[j]
-        dy = yi - y[j]
-        r2 = dx * dx + dy * dy
+        dx, dy, r2 = _separation(x, y, i, j)
         geom = (dx, dy, r2, wendland_f_q(math.sqrt(r2) * inv_h, fk), 1.0 / (r2 + eta2))
         other = _row(j, mass, vol, rho, 1.0 / rho[j], p, vvx, vvy, vx, vy, fl, kind, params, spin,
                      txx, txy, tyy, terms)
-        a0, a1, a5, a6 = _pair_momentum(terms, consts, geom, me, other)
-        a2, a3, a4 = _pair_continuity(terms, consts, geom, me, other)
-        axi += a0
-        ayi += a1
-        dri += a2
-        gxi += a3
-        gyi += a4
-        sri += a6
-        if a5 > vs:
-            vs = a5
-    return axi, ayi, dri, gxi, gyi, vs, sri
+        sums = _add_pair(terms, consts, geom, me, other, sums)
+    return sums
 
 
 # flags the pair loop does not read: they switch the solver's own passes on and off (high bits,
@@ -521,8 +329,7 @@ def fluid_rates_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, ce
     # a constant in a variant (see _make_fluid_rates): _pair_sums is inlined, so LLVM drops the
     # terms that are off
     flags = flags if _BITS < 0 else _BITS
-    h, inv_h, fk, nu, eta2, delta_h_c0, gx, gy, inv_c02 = _loop_constants(params)
-    support2 = 4.0 * h * h
+    _, inv_h, fk, eta2, support2 = _kernel_scalars(params)
     n = x.shape[0]
     fl = np.empty(n)
     vvx = np.empty(n)
@@ -533,66 +340,31 @@ def fluid_rates_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, ce
         vvx[i] = vx[i] if f_ else vex[i]
         vvy[i] = vy[i] if f_ else vey[i]
     for i in prange(n):
-        if own[i] == 0:
-            ax[i] = 0.0
-            ay[i] = 0.0
-            drho[i] = 0.0
-            vsig[i] = 0.0
-            gcx[i] = 0.0
-            gcy[i] = 0.0
-            if dspin is not None:
-                dspin[i] = 0.0
+        if _halo_rates(i, own, ax, ay, drho, gcx, gcy, vsig, dspin, True):
             continue
         nb = np.empty(NB_CAP, np.int64)
-        a6 = 0.0
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
-        a3 = 0.0
-        a4 = 0.0
-        a5 = 0.0
+        total = _ZERO_SUMS
         m = 0
         fluid_i = kind[i] == FLUID
-        xi = x[i]
-        yi = y[i]
-        c = cell[i]
-        cx = c % ncx
-        cy = c // ncx
-        kx0 = max(cx - 1, 0)
-        kx1 = min(cx + 1, ncx - 1)
-        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
+        kx0, kx1, ky0, ky1 = _cell_block(cell[i], ncx, ncy)
+        for ky in range(ky0, ky1):
             row = ky * ncx
             for j in range(start[row + kx0], start[row + kx1 + 1]):
-                dx = xi - x[j]
-                dy = yi - y[j]
-                if dx * dx + dy * dy >= support2 or j == i:
+                if _separation(x, y, i, j)[2] >= support2 or j == i:
                     continue
                 if not fluid_i and kind[j] != FLUID:
                     continue
                 nb[m] = j
                 m += 1
                 if m == NB_CAP:
-                    b0, b1, b2, b3, b4, a5, b6 = _pair_sums(
+                    total = _fold_sums(total, _pair_sums(
                         i, nb, m, x, y, vx, vy, vvx, vvy, rho, p, mass, vol, fl, txx, txy, tyy,
-                        inv_h, fk, eta2, flags, a5, kind, params, spin)
-                    a0 += b0
-                    a1 += b1
-                    a2 += b2
-                    a3 += b3
-                    a4 += b4
-                    a6 += b6
+                        inv_h, fk, eta2, flags, total[5], kind, params, spin))
                     m = 0
-        b0, b1, b2, b3, b4, a5, b6 = _pair_sums(
+        total = _fold_sums(total, _pair_sums(
             i, nb, m, x, y, vx, vy, vvx, vvy, rho, p, mass, vol, fl, txx, txy, tyy,
-            inv_h, fk, eta2, flags, a5, kind, params, spin)
-        ax[i] = a0 + b0
-        ay[i] = a1 + b1
-        drho[i] = a2 + b2
-        gcx[i] = a3 + b3
-        gcy[i] = a4 + b4
-        vsig[i] = a5
-        if dspin is not None:
-            dspin[i] = a6 + b6
+            inv_h, fk, eta2, flags, total[5], kind, params, spin))
+        _store_rates(i, total, ax, ay, drho, gcx, gcy, vsig, dspin, True)
 
 
 # -- the symmetric (half-shell) pair loop: what fluid_rates runs on the CPU -------------------
@@ -609,6 +381,22 @@ A_X, A_Y, A_RHO, A_GX, A_GY, A_VS, A_SPIN = range(7)
 N_ACC = 7
 
 
+@njit(cache=True, inline="always")
+def _half_shell(start, cx, cy, ncx, ncy):
+    """The later rows that the rows of cell (cx, cy) meet, as row ranges of the sorted arrays:
+    the rest of this row up to the end of cell (cx + 1, cy) ends at e0 (contiguous), and the
+    three cells of row cy + 1 are b1..e1 (empty on the last row): (e0, b1, e1)."""
+    row = cy * ncx
+    e0 = start[row + min(cx + 1, ncx - 1) + 1]
+    b1 = 0
+    e1 = 0
+    if cy + 1 < ncy:
+        nrow = row + ncx
+        b1 = start[nrow + max(cx - 1, 0)]
+        e1 = start[nrow + min(cx + 1, ncx - 1) + 1]
+    return e0, b1, e1
+
+
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def _pair_sums_sym(i, nb, m, x, y, vx, vy, vvx, vvy, rho, inv_rho, p, mass, inv_mass, vol, fl,
                    txx, txy, tyy, kind, params, flags, acc, spin):
@@ -617,10 +405,7 @@ def _pair_sums_sym(i, nb, m, x, y, vx, vy, vvx, vvy, rho, inv_rho, p, mass, inv_
     returned (ax, ay, drho, gcx, gcy, vsig, spin rate)."""
     terms = _terms(flags, params)
     consts = _consts(params)
-    h = params[P_H]
-    inv_h = 1.0 / h
-    fk = -5.0 * fm.ALPHA_2D / (h * h * h * h)
-    eta2 = params[P_ETA2]
+    _, inv_h, fk, eta2, _ = _kernel_scalars(params)
     me = _row(i, mass, vol, rho, inv_rho[i], p, vvx, vvy, vx, vy, fl, kind, params, spin, txx, txy,
               tyy, terms)
     mi = mass[i]
@@ -697,17 +482,9 @@ def fluid_rates_sym_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own
             cy = parity + 2 * ry
             nb = np.empty(NB_CAP, np.int64)
             row = cy * ncx
-            nrow = row + ncx
             for cx in range(ncx):
                 c = row + cx
-                # the same row: the rest of this cell and the next one (contiguous)
-                e0 = start[row + min(cx + 1, ncx - 1) + 1]
-                has_next = cy + 1 < ncy
-                b1 = 0
-                e1 = 0
-                if has_next:
-                    b1 = start[nrow + max(cx - 1, 0)]
-                    e1 = start[nrow + min(cx + 1, ncx - 1) + 1]
+                e0, b1, e1 = _half_shell(start, cx, cy, ncx, ncy)
                 for i in range(start[c], start[c + 1]):
                     xi = x[i]
                     yi = y[i]
@@ -722,9 +499,7 @@ def fluid_rates_sym_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own
                     a5 = 0.0
                     a6 = 0.0
                     for seg in range(2):
-                        jb = i + 1 if seg == 0 else b1
-                        je = e0 if seg == 0 else e1
-                        for j in range(jb, je):
+                        for j in range(i + 1 if seg == 0 else b1, e0 if seg == 0 else e1):
                             dx = xi - x[j]
                             dy = yi - y[j]
                             if dx * dx + dy * dy >= support2:
@@ -759,24 +534,11 @@ def fluid_rates_sym_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own
                     acc[i, A_VS] = max(acc[i, A_VS], max(a5, b5))
                     acc[i, A_SPIN] += a6 + b6
     for i in prange(n):
-        if own[i] == 0:
-            ax[i] = 0.0
-            ay[i] = 0.0
-            drho[i] = 0.0
-            gcx[i] = 0.0
-            gcy[i] = 0.0
-            vsig[i] = 0.0
-            if dspin is not None:
-                dspin[i] = 0.0
-        else:
-            ax[i] = acc[i, A_X]
-            ay[i] = acc[i, A_Y]
-            drho[i] = acc[i, A_RHO]
-            gcx[i] = acc[i, A_GX]
-            gcy[i] = acc[i, A_GY]
-            vsig[i] = acc[i, A_VS]
-            if dspin is not None:
-                dspin[i] = acc[i, A_SPIN]
+        sums = _ZERO_SUMS
+        if own[i] != 0:
+            sums = (acc[i, A_X], acc[i, A_Y], acc[i, A_RHO], acc[i, A_GX], acc[i, A_GY],
+                    acc[i, A_VS], acc[i, A_SPIN])
+        _store_rates(i, sums, ax, ay, drho, gcx, gcy, vsig, dspin, True)
 
 
 def _make_fluid_rates(bits, general=None):
@@ -849,31 +611,18 @@ def max_abs(a):
     return m
 
 
-_grain_moment_row = njit(**_inline)(pm.rebind(pm.grain_moment_row, pair_momentum=_pair_momentum,
-                                               wendland_f_q=wendland_f_q))
-
-
 @njit(cache=True, parallel=True)
 def grain_pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
                        ncx, ncy, params, flags, mxx, mxy, myx, myy):
-    """Per owned grain row: the midpoint moments of its fluid pair forces (sph/pair_moments.py,
-    why there), [xx, xy, yx, yy] like the stresslet's r_a f_b; 0 on every other row."""
+    """Per owned grain row: the midpoint moments of its fluid pair forces (kernels/rows.py:
+    grain_moment_row, why there), [xx, xy, yx, yy] like the stresslet's r_a f_b; 0 on every
+    other row."""
     lo_shao = (flags & LO_SHAO) != 0
     local = (flags & LOCAL_VISC_NORM) != 0 and params.shape[0] > N_PARAMS
     use_spin = (flags & SPIN_VISCOSITY) != 0
     for i in prange(x.shape[0]):
-        m0 = 0.0
-        m1 = 0.0
-        m2 = 0.0
-        m3 = 0.0
-        if kind[i] == GRAIN and own[i] != 0:
-            m0, m1, m2, m3 = _grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol,
-                                               kind, cell, start, ncx, ncy, params, lo_shao,
-                                               local, use_spin)
-        mxx[i] = m0
-        mxy[i] = m1
-        myx[i] = m2
-        myy[i] = m3
+        _grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell,
+                          start, ncx, ncy, params, lo_shao, local, use_spin, mxx, mxy, myx, myy)
 
 
 def empty_params():

@@ -4,11 +4,13 @@ formulas of hpc_sphdem.sph.formulas, compiled here with ``cuda.jit(device=True)`
 The module has the names and signatures the solver uses from hpc_sphdem.kernels.cpu
 (``cell_sort``, ``extrapolate_solids``, ``velocity_gradient_sps``, ``fluid_rates``, the flag bits,
 the params layout, ``empty_params``; the constants are imported from kernels.cpu: one layout).
-Each loop performs its CPU twin's floating-point operations in the same order over the same
-neighbours (fluid_rates folds its sums every NB_CAP neighbours, as the CPU's two-pass kernel
-does), so on the Numba CUDA simulator (``NUMBA_ENABLE_CUDASIM=1``) each kernel equals the CPU's
-bit for bit when the CPU is built without fastmath, and a run agrees with a CPU run to
-round-off (tests/test_cuda_sim.py). On a GPU, FMA contraction adds round-off of the same size.
+Each kernel is a ``cuda.grid`` guard around the row body its CPU twin runs in a prange loop
+(kernels/rows.py, compiled here with ``_device``), so it performs the CPU's floating-point
+operations in the same order over the same neighbours (fluid_rates takes the CPU gather's pair
+step and folds its sums every NB_CAP neighbours, as the CPU's two-pass kernel does). On the
+Numba CUDA simulator (``NUMBA_ENABLE_CUDASIM=1``) each kernel therefore equals the CPU's bit for
+bit when the CPU is built without fastmath, and a run agrees with a CPU run to round-off
+(tests/test_cuda_sim.py). On a GPU, FMA contraction adds round-off of the same size.
 The flags of fluid_rates are compile-time constants: one kernel per set of active terms.
 
 Arrays: every function accepts host numpy arrays (as the solver passes them today) or device
@@ -68,10 +70,9 @@ P_NU_C = getattr(_cpu, "P_NU_C", P_NU)
 LOCAL_VISC_NORM = getattr(_cpu, "LOCAL_VISC_NORM", 0)
 # the spin form (particle spins: kernels.cpu.SPIN_VISCOSITY)
 SPIN_VISCOSITY = getattr(_cpu, "SPIN_VISCOSITY", 0)
+from hpc_sphdem.kernels import rows as _rows_src
 from hpc_sphdem.sph import formulas as fm
 from hpc_sphdem.sph import pair_body as _pb
-from hpc_sphdem.sph import pair_moments as _pm
-from hpc_sphdem.sph import solid_spin as _ss
 
 try:
     from numba.cuda.core import config as _cuda_config
@@ -120,8 +121,22 @@ spin_torque_term = _device(fm.spin_torque_term)
 _builds = {nm: globals()[nm] for nm in _pb.FORMULAS}
 _pair_momentum = _device(_pb.rebind(_pb.pair_momentum, **_builds))
 _pair_continuity = _device(_pb.rebind(_pb.pair_continuity, **_builds))
+position_divergence_term = _device(fm.position_divergence_term)
+# the row bodies of the kernels below, the CPU loops' very text (kernels/rows.py)
+_rows = _rows_src.build(_device, no_slip_velocity=no_slip_velocity,
+                        position_divergence_term=position_divergence_term,
+                        shear_moment_term=shear_moment_term, sps_stress=sps_stress,
+                        wendland_f=f_kernel, wendland_f_q=wendland_f_q, wendland_w=w_kernel,
+                        pair_momentum=_pair_momentum, pair_continuity=_pair_continuity)
+(_cell_of, _kernel_scalars, _cell_block, _separation, _extrapolate_solid_row,
+ _extrapolate_spin_row, _sps_row, _shear_moment_row, _grain_moment_row, _pair_consts, _add_pair,
+ _fold_sums, _store_rates, _halo_rates) = (
+    _rows[k] for k in ("cell_of", "kernel_scalars", "cell_block", "separation",
+                       "extrapolate_solid_row", "extrapolate_spin_row", "sps_row",
+                       "shear_moment_row", "grain_moment_row", "pair_consts", "add_pair",
+                       "fold_sums", "store_rates", "halo_rates"))
+_ZERO_SUMS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # (ax, ay, drho, gcx, gcy, vsig, spin rate)
 
-_ALPHA_2D = fm.ALPHA_2D
 
 
 # -- transfers -------------------------------------------------------------------------------
@@ -232,15 +247,10 @@ def scatter_rows(src, perm, nown, out):
 @cuda.jit(**_ker_opts)
 def _cell_hist_k(x, y, x0, y0, inv_cs, ncx, ncy, cell, start):
     i = cuda.grid(1)
-    if i >= x.shape[0]:
-        return
-    cx = int((x[i] - x0) * inv_cs)
-    cy = int((y[i] - y0) * inv_cs)
-    cx = min(max(cx, 0), ncx - 1)
-    cy = min(max(cy, 0), ncy - 1)
-    c = cy * ncx + cx
-    cell[i] = c
-    cuda.atomic.add(start, c + 1, 1)
+    if i < x.shape[0]:
+        c = _cell_of(x, y, i, x0, y0, inv_cs, ncx, ncy)
+        cell[i] = c
+        cuda.atomic.add(start, c + 1, 1)
 
 
 # Chunked scan: one thread a chunk of SCAN_CHUNK entries (sum; then a serial scan of the chunk
@@ -340,56 +350,9 @@ def cell_sort(x, y, x0, y0, inv_cs, ncx, ncy, cell, start, perm):
 def _extrapolate_solids_k(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cell, start, ncx,
                           ncy, params, p_out, vex_out, vey_out):
     i = cuda.grid(1)
-    if i >= x.shape[0]:
-        return
-    h = params[P_H]
-    gx = params[P_GX]
-    gy = params[P_GY]
-    support2 = 4.0 * h * h
-    if kind[i] == FLUID or own[i] == 0:
-        p_out[i] = p[i]
-        vex_out[i] = vx[i]
-        vey_out[i] = vy[i]
-        return
-    sw = 0.0
-    sp = 0.0
-    srx = 0.0
-    sry = 0.0
-    svx = 0.0
-    svy = 0.0
-    sdx = 0.0
-    sdy = 0.0
-    c = cell[i]
-    cx = c % ncx
-    cy = c // ncx
-    kx0 = max(cx - 1, 0)
-    kx1 = min(cx + 1, ncx - 1)
-    for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
-        row = ky * ncx
-        for j in range(start[row + kx0], start[row + kx1 + 1]):
-            if kind[j] != FLUID:
-                continue
-            dx = x[i] - x[j]
-            dy = y[i] - y[j]
-            r2 = dx * dx + dy * dy
-            if r2 >= support2:
-                continue
-            wij = w_kernel(math.sqrt(r2), h)
-            sw += wij
-            sp += p[j] * wij
-            srx += rho[j] * dx * wij
-            sry += rho[j] * dy * wij
-            svx += vx[j] * wij
-            svy += vy[j] * wij
-            sdx += dx * wij
-            sdy += dy * wij
-    if sw > 0.0:
-        p_out[i] = (sp + (gx - acc_x[i]) * srx + (gy - acc_y[i]) * sry) / sw
-        vex_out[i], vey_out[i] = no_slip_velocity(vx[i], vy[i], svx, svy, sdx, sdy, sw, omega[i])
-    else:
-        p_out[i] = 0.0
-        vex_out[i] = vx[i]
-        vey_out[i] = vy[i]
+    if i < x.shape[0]:
+        _extrapolate_solid_row(i, x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cell,
+                               start, ncx, ncy, params, p_out, vex_out, vey_out)
 
 
 def extrapolate_solids(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cell, start, ncx,
@@ -410,48 +373,9 @@ def extrapolate_solids(x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omega, cel
 def _velocity_gradient_sps_k(x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, ncy, params,
                              txx, txy, tyy):
     i = cuda.grid(1)
-    if i >= x.shape[0]:
-        return
-    h = params[P_H]
-    support2 = 4.0 * h * h
-    txx[i] = 0.0
-    txy[i] = 0.0
-    tyy[i] = 0.0
-    if kind[i] != FLUID or own[i] == 0:
-        return
-    dudx = 0.0
-    dudy = 0.0
-    dvdx = 0.0
-    dvdy = 0.0
-    c = cell[i]
-    cx = c % ncx
-    cy = c // ncx
-    for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
-        for kx in range(max(cx - 1, 0), min(cx + 2, ncx)):
-            cc = ky * ncx + kx
-            for j in range(start[cc], start[cc + 1]):
-                if j == i:
-                    continue
-                dx = x[i] - x[j]
-                dy = y[i] - y[j]
-                r2 = dx * dx + dy * dy
-                if r2 >= support2:
-                    continue
-                f = f_kernel(math.sqrt(r2), h)
-                vol = mass[j] / rho[j]
-                du = vx[j] - vx[i]
-                dv = vy[j] - vy[i]
-                dudx += vol * du * f * dx
-                dudy += vol * du * f * dy
-                dvdx += vol * dv * f * dx
-                dvdy += vol * dv * f * dy
-    sxx = dudx
-    syy = dvdy
-    sxy = 0.5 * (dudy + dvdx)
-    a, b, d = sps_stress(sxx, sxy, syy, rho[i], params[P_CS_DP2], params[P_CI_DP2])
-    txx[i] = a
-    txy[i] = b
-    tyy[i] = d
+    if i < x.shape[0]:
+        _sps_row(i, x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, ncy, params, txx, txy,
+                 tyy)
 
 
 def velocity_gradient_sps(x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, ncy, params,
@@ -471,32 +395,8 @@ def velocity_gradient_sps(x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, 
 @cuda.jit(**_ker_opts)
 def _shear_moment_k(x, y, vol, own, cell, start, ncx, ncy, params, out):
     i = cuda.grid(1)
-    if i >= x.shape[0]:
-        return
-    if own[i] == 0:
-        out[i] = 0.0
-        return
-    h = params[P_H]
-    inv_h = 1.0 / h
-    fk = -5.0 * _ALPHA_2D / (h * h * h * h)
-    eta2 = params[P_ETA2]
-    xi = x[i]
-    yi = y[i]
-    s = 0.0
-    c = cell[i]
-    cx = c % ncx
-    cy = c // ncx
-    kx0 = max(cx - 1, 0)
-    kx1 = min(cx + 1, ncx - 1)
-    for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
-        row = ky * ncx
-        for j in range(start[row + kx0], start[row + kx1 + 1]):
-            dx = xi - x[j]
-            dy = yi - y[j]
-            r2 = dx * dx + dy * dy
-            s += shear_moment_term(vol[j], wendland_f_q(math.sqrt(r2) * inv_h, fk), dx, dy,
-                                   1.0 / (r2 + eta2))
-    out[i] = s
+    if i < x.shape[0]:
+        _shear_moment_row(i, x, y, vol, own, cell, start, ncx, ncy, params, out)
 
 
 def shear_moment(x, y, vol, own, cell, start, ncx, ncy, params, out):
@@ -512,19 +412,13 @@ def shear_moment(x, y, vol, own, cell, start, ncx, ncy, params, out):
 
 
 # -- the spin form's solid spins (SPIN_VISCOSITY) --------------------------------------------
-_solid_spin_row = _device(_pb.rebind(_ss.solid_spin_row, wendland_w=w_kernel))
 
 
 @cuda.jit(**_ker_opts)
 def _extrapolate_spin_k(x, y, spin, kind, own, cell, start, ncx, ncy, params, slip, out):
     i = cuda.grid(1)
-    if i >= x.shape[0]:
-        return
-    if kind[i] == FLUID or own[i] == 0:
-        out[i] = spin[i]
-    else:
-        mirror = slip.shape[0] > 0 and slip[i] != 0
-        out[i] = _solid_spin_row(i, x, y, spin, kind, cell, start, ncx, ncy, params[P_H], mirror)
+    if i < x.shape[0]:
+        _extrapolate_spin_row(i, x, y, spin, kind, own, cell, start, ncx, ncy, params, slip, out)
 
 
 def extrapolate_spin(x, y, spin, kind, own, cell, start, ncx, ncy, params, slip, out):
@@ -541,28 +435,15 @@ def extrapolate_spin(x, y, spin, kind, own, cell, start, ncx, ncy, params, slip,
 
 
 # -- grain stresslets at the pair midpoint (GRAIN_STRESSLET) ---------------------------------
-_grain_moment_row = _device(_pm.rebind(_pm.grain_moment_row, pair_momentum=_pair_momentum,
-                                       wendland_f_q=wendland_f_q))
 
 
 @cuda.jit(**_ker_opts)
 def _grain_pair_moments_k(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
                           ncx, ncy, params, lo_shao, local, use_spin, mxx, mxy, myx, myy):
     i = cuda.grid(1)
-    if i >= x.shape[0]:
-        return
-    m0 = 0.0
-    m1 = 0.0
-    m2 = 0.0
-    m3 = 0.0
-    if kind[i] == GRAIN and own[i] != 0:
-        m0, m1, m2, m3 = _grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol,
-                                           kind, cell, start, ncx, ncy, params, lo_shao, local,
-                                           use_spin)
-    mxx[i] = m0
-    mxy[i] = m1
-    myx[i] = m2
-    myy[i] = m3
+    if i < x.shape[0]:
+        _grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell,
+                          start, ncx, ncy, params, lo_shao, local, use_spin, mxx, mxy, myx, myy)
 
 
 def grain_pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
@@ -597,9 +478,7 @@ def _fluid_rates_kernel(flags):
     """_fluid_rates_k with the active terms as compile-time constants (DESIGN.md: specialise
     what a scene uses; fewer registers a thread). One compilation per flags value."""
     terms = _terms(flags)
-    use_sps = terms[2]
-    local = terms[6]
-    use_spin = terms[7]
+    use_sps, local, use_spin = terms[2], terms[6], terms[7]
 
     @cuda.jit(**_spec_opts)
     def _fluid_rates_k(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, start, ncx, ncy,
@@ -612,96 +491,35 @@ def _fluid_rates_kernel(flags):
         so the additions happen in the same order. (One pass suits the GPU: no per-thread buffer.)
         """
         i = cuda.grid(1)
-        if i >= x.shape[0]:
+        if i >= x.shape[0] or _halo_rates(i, own, ax, ay, drho, gcx, gcy, vsig, dspin, use_spin):
             return
-        if own[i] == 0:
-            ax[i] = 0.0
-            ay[i] = 0.0
-            drho[i] = 0.0
-            vsig[i] = 0.0
-            gcx[i] = 0.0
-            gcy[i] = 0.0
-            if use_spin:
-                dspin[i] = 0.0
-            return
-        h = params[P_H]
-        inv_h = 1.0 / h
-        fk = -5.0 * _ALPHA_2D / (h * h * h * h)
-        eta2 = params[P_ETA2]
-        c0 = params[P_C0]
-        consts = (params[P_NU], params[P_NU_C], h, params[P_DELTA] * h * c0, params[P_GX],
-                  params[P_GY], 1.0 / (c0 * c0))
-        support2 = 4.0 * h * h
+        _, inv_h, fk, eta2, support2 = _kernel_scalars(params)
+        consts = _pair_consts(params)
         fluid_i = kind[i] == FLUID
-        xi = x[i]
-        yi = y[i]
         me = _row(i, mass, vol, rho[i], 1.0 / rho[i], rho[i], p, vx, vy, vex, vey, kind, params,
                   spin, txx, txy, tyy, use_sps, local, use_spin)
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
-        a3 = 0.0
-        a4 = 0.0
-        a6 = 0.0
-        vs = 0.0
-        axi = 0.0
-        ayi = 0.0
-        dri = 0.0
-        gxi = 0.0
-        gyi = 0.0
-        sri = 0.0
+        total = _ZERO_SUMS
+        sums = _ZERO_SUMS
         m = 0
-        c = cell[i]
-        cx = c % ncx
-        cy = c // ncx
-        kx0 = max(cx - 1, 0)
-        kx1 = min(cx + 1, ncx - 1)
-        for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
+        kx0, kx1, ky0, ky1 = _cell_block(cell[i], ncx, ncy)
+        for ky in range(ky0, ky1):
             row = ky * ncx
             for j in range(start[row + kx0], start[row + kx1 + 1]):
-                dx = xi - x[j]
-                dy = yi - y[j]
-                if dx * dx + dy * dy >= support2 or j == i:
+                dx, dy, r2 = _separation(x, y, i, j)
+                if r2 >= support2 or j == i:
                     continue
                 if not fluid_i and kind[j] != FLUID:
                     continue
-                r2 = dx * dx + dy * dy
                 geom = (dx, dy, r2, wendland_f_q(math.sqrt(r2) * inv_h, fk), 1.0 / (r2 + eta2))
                 other = _row(j, mass, vol, rho[j], 1.0 / rho[j], rho[j], p, vx, vy, vex, vey, kind,
                              params, spin, txx, txy, tyy, use_sps, local, use_spin)
-                b0, b1, b5, b6 = _pair_momentum(terms, consts, geom, me, other)
-                b2, b3, b4 = _pair_continuity(terms, consts, geom, me, other)
-                axi += b0
-                ayi += b1
-                dri += b2
-                gxi += b3
-                gyi += b4
-                sri += b6
-                if b5 > vs:
-                    vs = b5
+                sums = _add_pair(terms, consts, geom, me, other, sums)
                 m += 1
                 if m == NB_CAP:
-                    a0 += axi
-                    a1 += ayi
-                    a2 += dri
-                    a3 += gxi
-                    a4 += gyi
-                    a6 += sri
-                    axi = 0.0
-                    ayi = 0.0
-                    dri = 0.0
-                    gxi = 0.0
-                    gyi = 0.0
-                    sri = 0.0
+                    total = _fold_sums(total, sums)
+                    sums = (0.0, 0.0, 0.0, 0.0, 0.0, sums[5], 0.0)
                     m = 0
-        ax[i] = a0 + axi
-        ay[i] = a1 + ayi
-        drho[i] = a2 + dri
-        gcx[i] = a3 + gxi
-        gcy[i] = a4 + gyi
-        vsig[i] = vs
-        if use_spin:
-            dspin[i] = a6 + sri
+        _store_rates(i, _fold_sums(total, sums), ax, ay, drho, gcx, gcy, vsig, dspin, use_spin)
 
     return _fluid_rates_k
 
@@ -795,12 +613,9 @@ def _to_f32_k(src, dst):
 
 @functools.lru_cache(maxsize=None)
 def _fluid_rates_f32_kernel(flags):
-    """_fluid_rates_f32_k with the active terms as compile-time constants (DESIGN.md: specialise
-    what a scene uses; fewer registers a thread). One compilation per flags value."""
+    """_fluid_rates_f32_k, specialised on flags as _fluid_rates_kernel is."""
     terms = _terms(flags)
-    use_sps = terms[2]
-    local = terms[6]
-    use_spin = terms[7]
+    use_sps, local, use_spin = terms[2], terms[6], terms[7]
 
     @cuda.jit(**_spec_opts)
     def _fluid_rates_f32_k(xr, yr, refx, refy, vx, vy, vex, vey, rhor, p, mass, vol, kind, own,
@@ -814,27 +629,12 @@ def _fluid_rates_f32_kernel(flags):
         points is formed once a cell. Sums are not split at NB_CAP.
         """
         i = cuda.grid(1)
-        if i >= xr.shape[0]:
+        if i >= xr.shape[0] or _halo_rates(i, own, ax, ay, drho, gcx, gcy, vsig, dspin,
+                                           use_spin):
             return
-        if own[i] == 0:
-            ax[i] = 0.0
-            ay[i] = 0.0
-            drho[i] = 0.0
-            vsig[i] = 0.0
-            gcx[i] = 0.0
-            gcy[i] = 0.0
-            if use_spin:
-                dspin[i] = 0.0
-            return
-        h = params[P_H]
-        inv_h = 1.0 / h
-        fk = -5.0 * _ALPHA_2D / (h * h * h * h)
-        eta2 = params[P_ETA2]
+        _, inv_h, fk, eta2, support2 = _kernel_scalars(params)
         rho0 = params[P_RHO0]
-        c0 = params[P_C0]
-        consts = (params[P_NU], params[P_NU_C], h, params[P_DELTA] * h * c0, params[P_GX],
-                  params[P_GY], 1.0 / (c0 * c0))
-        support2 = 4.0 * h * h
+        consts = _pair_consts(params)
         fluid_i = kind[i] == FLUID
         c = cell[i]
         rxi = refx[c]
@@ -844,13 +644,7 @@ def _fluid_rates_f32_kernel(flags):
         rri = _wide(rhor[i])
         me = _row(i, mass, vol, rho0 + rri, 1.0 / (rho0 + rri), rri, p, vx, vy, vex, vey, kind,
                   params, spin, txx, txy, tyy, use_sps, local, use_spin)
-        axi = 0.0
-        ayi = 0.0
-        dri = 0.0
-        gxi = 0.0
-        gyi = 0.0
-        sri = 0.0
-        vs = 0.0
+        sums = _ZERO_SUMS
         cx = c % ncx
         cy = c // ncx
         for ky in range(max(cy - 1, 0), min(cy + 2, ncy)):
@@ -875,24 +669,8 @@ def _fluid_rates_f32_kernel(flags):
                     rrj = _wide(rhor[j])
                     other = _row(j, mass, vol, rho0 + rrj, 1.0 / (rho0 + rrj), rrj, p, vx, vy, vex,
                                  vey, kind, params, spin, txx, txy, tyy, use_sps, local, use_spin)
-                    b0, b1, b5, b6 = _pair_momentum(terms, consts, geom, me, other)
-                    b2, b3, b4 = _pair_continuity(terms, consts, geom, me, other)
-                    axi += b0
-                    ayi += b1
-                    dri += b2
-                    gxi += b3
-                    gyi += b4
-                    sri += b6
-                    if b5 > vs:
-                        vs = b5
-        ax[i] = axi
-        ay[i] = ayi
-        drho[i] = dri
-        gcx[i] = gxi
-        gcy[i] = gyi
-        vsig[i] = vs
-        if use_spin:
-            dspin[i] = sri
+                    sums = _add_pair(terms, consts, geom, me, other, sums)
+        _store_rates(i, sums, ax, ay, drho, gcx, gcy, vsig, dspin, use_spin)
 
     return _fluid_rates_f32_k
 
