@@ -18,10 +18,16 @@ import math
 import numpy as np
 from numba import cuda
 
-from hpc_sphdem.kernels.cuda import (FLUID, GRAIN, SIMULATOR, TPB, WALL, _blocks, _copy_k,
+from hpc_sphdem.kernels import rows
+from hpc_sphdem.kernels.cuda import (FLUID, GRAIN, SIMULATOR, TPB, _blocks, _copy_k, _device,
                                      _ker_opts, tait_density, tait_pressure)
 
 __all__ = ["Transfers"]
+
+# rows whose text the host solver's passes share (kernels/host.py)
+_sorted_row = _device(rows.sorted_row)
+_half_step_row = _device(rows.half_step_row)
+_full_step_row = _device(rows.full_step_row)
 
 
 class Transfers:
@@ -349,22 +355,11 @@ def place_grains_k(kind, body, bx, by, gpos, gangle, gvel, gomega, period, x, y,
 # -- the symplectic step (Solver.advance) ----------------------------------------------------
 @cuda.jit(**_ker_opts)
 def half_step_k(kind, hd, gx, gy, ax, ay, drho, x, y, vx, vy, rho, x_n, y_n, vx_n, vy_n, rho_n):
+    """The first half of Solver.advance (kernels.host.half_step's row)."""
     i = cuda.grid(1)
-    if i >= x.shape[0]:
-        return
-    x_n[i] = x[i]
-    y_n[i] = y[i]
-    vx_n[i] = vx[i]
-    vy_n[i] = vy[i]
-    rho_n[i] = rho[i]
-    k = kind[i]
-    if k == FLUID or k == WALL:
-        x[i] = x[i] + hd * vx[i]
-        y[i] = y[i] + hd * vy[i]
-    if k == FLUID:
-        rho[i] = rho_n[i] + hd * drho[i]
-        vx[i] = vx_n[i] + hd * (ax[i] + gx)
-        vy[i] = vy_n[i] + hd * (ay[i] + gy)
+    if i < x.shape[0]:
+        _half_step_row(i, kind, hd, gx, gy, ax, ay, drho, x, y, vx, vy, rho, x_n, y_n, vx_n, vy_n,
+                       rho_n)
 
 
 @cuda.jit(**_ker_opts)
@@ -372,30 +367,9 @@ def full_step_k(kind, dt, gx, gy, shift_coef, ax, ay, drho, gcx, gcy, x, y, vx, 
                 vx_n, vy_n, rho_n):
     """The second half of Solver.advance; shift_coef = shifting_A h (0: shifting off)."""
     i = cuda.grid(1)
-    if i >= x.shape[0]:
-        return
-    k = kind[i]
-    hd = 0.5 * dt
-    if k == FLUID:
-        rh = rho[i]
-        eps = -(drho[i] / (rh if rh != 0.0 else 1.0)) * dt
-        rho[i] = rho_n[i] * (2.0 - eps) / (2.0 + eps)
-        vxi = vx_n[i] + dt * (ax[i] + gx)
-        vyi = vy_n[i] + dt * (ay[i] + gy)
-        vx[i] = vxi
-        vy[i] = vyi
-        xi = x[i] + hd * vxi
-        yi = y[i] + hd * vyi
-        if shift_coef != 0.0:
-            coef = -shift_coef * math.hypot(vxi, vyi) * dt
-            xi = xi + coef * gcx[i]
-            yi = yi + coef * gcy[i]
-        x[i] = xi
-        y[i] = yi
-    elif k == WALL:
-        x[i] = x_n[i] + dt * vx_n[i]
-        y[i] = y_n[i] + dt * vy_n[i]
-
+    if i < x.shape[0]:
+        _full_step_row(i, kind, dt, gx, gy, shift_coef, ax, ay, drho, gcx, gcy, x, y, vx, vy, rho,
+                       x_n, y_n, vx_n, vy_n, rho_n)
 
 
 # -- fused passes of one evaluation (one launch instead of one per field: the GPU saves launch
@@ -438,21 +412,11 @@ def gather_sorted_k(perm, n, cell, x, y, vx, vy, rho, kind, mass, vol, body,
     """All fields into cell order (the solver's arr[perm]), the owned flag and the inverse
     permutation, in one pass."""
     s = cuda.grid(1)
-    if s >= perm.shape[0]:
-        return
-    r = perm[s]
-    inv[r] = s
-    scell[s] = cell[r]
-    sx[s] = x[r]
-    sy[s] = y[r]
-    svx[s] = vx[r]
-    svy[s] = vy[r]
-    srho[s] = rho[r]
-    skind[s] = kind[r]
-    smass[s] = mass[r]
-    svol[s] = vol[r]
-    sbody[s] = body[r]
-    sown[s] = 1 if r < n else 0
+    if s < perm.shape[0]:
+        r = _sorted_row(s, perm, n, cell, x, y, vx, vy, rho, kind, mass, vol, scell, sx, sy, svx,
+                        svy, srho, skind, smass, svol, sown)
+        inv[r] = s
+        sbody[s] = body[r]
 
 
 @cuda.jit(**_ker_opts)

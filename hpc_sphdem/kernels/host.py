@@ -11,12 +11,15 @@ import math
 
 from numba import njit, prange
 
+from hpc_sphdem.kernels import rows
+from hpc_sphdem.kernels.rows import FLUID, WALL
 from hpc_sphdem.sph import formulas as fm
 
-FLUID = 0
-WALL = 1
-
 tait_pressure = njit(cache=True, inline="always")(fm.tait_pressure)
+# rows whose text the device solver's kernels share (kernels/cuda_resident.py)
+_sorted_row = njit(cache=True, inline="always")(rows.sorted_row)
+_half_step_row = njit(cache=True, inline="always")(rows.half_step_row)
+_full_step_row = njit(cache=True, inline="always")(rows.full_step_row)
 
 
 @njit(cache=True, parallel=True)
@@ -25,20 +28,9 @@ def sort_fields(perm, n_owned, x, y, vx, vy, rho, kind, mass, vol, cell, rho0, b
     """Rows in cell order (row s of the outputs is combined row perm[s]), the ownership flag
     (combined rows below n_owned are this rank's) and the fluid's Tait pressure (0 on solids)."""
     for s in prange(perm.shape[0]):
-        i = perm[s]
-        xs[s] = x[i]
-        ys[s] = y[i]
-        vxs[s] = vx[i]
-        vys[s] = vy[i]
-        r = rho[i]
-        rhos[s] = r
-        k = kind[i]
-        kinds[s] = k
-        masss[s] = mass[i]
-        vols[s] = vol[i]
-        owns[s] = 1 if i < n_owned else 0
-        cells[s] = cell[i]
-        ps[s] = tait_pressure(r, rho0, bcoeff, gamma) if k == FLUID else 0.0
+        _sorted_row(s, perm, n_owned, cell, x, y, vx, vy, rho, kind, mass, vol, cells, xs, ys, vxs,
+                    vys, rhos, kinds, masss, vols, owns)
+        ps[s] = tait_pressure(rhos[s], rho0, bcoeff, gamma) if kinds[s] == FLUID else 0.0
 
 
 @njit(cache=True, parallel=True)
@@ -73,43 +65,21 @@ def owned_rates(perm, n_owned, ax, ay, drho, gcx, gcy, vsig, kinds, masss, pe, g
 
 @njit(cache=True, parallel=True)
 def half_step(kind, x, y, vx, vy, rho, ax, ay, drho, gx, gy, hd, x_n, y_n, vx_n, vy_n, rho_n):
-    """Keep the state at t_n in the *_n arrays and move fluid and walls to t_n + dt/2 (fluid:
-    density, position and velocity; walls: position at their prescribed velocity)."""
+    """Keep the state at t_n in the *_n arrays and move fluid and walls to t_n + dt/2
+    (kernels/rows.py: half_step_row)."""
     for i in prange(x.shape[0]):
-        x_n[i] = x[i]
-        y_n[i] = y[i]
-        vx_n[i] = vx[i]
-        vy_n[i] = vy[i]
-        rho_n[i] = rho[i]
-        k = kind[i]
-        if k == FLUID:
-            rho[i] = rho[i] + hd * drho[i]
-            vx[i] = vx_n[i] + hd * (ax[i] + gx)
-            vy[i] = vy_n[i] + hd * (ay[i] + gy)
-        if k == FLUID or k == WALL:
-            x[i] = x[i] + hd * vx_n[i]
-            y[i] = y[i] + hd * vy_n[i]
+        _half_step_row(i, kind, hd, gx, gy, ax, ay, drho, x, y, vx, vy, rho, x_n, y_n, vx_n, vy_n,
+                       rho_n)
 
 
 @njit(cache=True, parallel=True)
 def full_step(kind, x, y, vx, vy, rho, ax, ay, drho, gx, gy, dt, x_n, y_n, vx_n, vy_n, rho_n):
-    """The symplectic corrector from the half-step rates (EQUATIONS.md 'Time stepping'): fluid
-    density rho_n (2 - eps)/(2 + eps), velocity from t_n, position by the new velocity over the
-    second half; walls to t_n + dt at their prescribed velocity."""
-    hd = 0.5 * dt
+    """The symplectic corrector from the half-step rates (kernels/rows.py: full_step_row); the
+    solver shifts the fluid in a pass of its own, so no shift here (ax, ay stand in for the
+    concentration gradient, which a zero shift coefficient never reads)."""
     for i in prange(x.shape[0]):
-        k = kind[i]
-        if k == FLUID:
-            rh = rho[i]
-            eps = -(drho[i] / (rh if rh != 0 else 1.0)) * dt
-            rho[i] = rho_n[i] * (2.0 - eps) / (2.0 + eps)
-            vx[i] = vx_n[i] + dt * (ax[i] + gx)
-            vy[i] = vy_n[i] + dt * (ay[i] + gy)
-            x[i] = x[i] + hd * vx[i]
-            y[i] = y[i] + hd * vy[i]
-        elif k == WALL:
-            x[i] = x_n[i] + dt * vx_n[i]
-            y[i] = y_n[i] + dt * vy_n[i]
+        _full_step_row(i, kind, dt, gx, gy, 0.0, ax, ay, drho, ax, ay, x, y, vx, vy, rho, x_n, y_n,
+                       vx_n, vy_n, rho_n)
 
 
 @njit(cache=True)
