@@ -1,7 +1,7 @@
 """Suspension rheology of a sheared cell (paper Sec. IV, Eqs. 19-23), computed in parallel.
 
 Per diagnostic row: wall stress -> mu_r (Eq. 19); Batchelor bulk stress (Eqs. 20-23) split into
-hydrodynamic stresslet (fluid-grain pair forces at the pair midpoint, sph/pair_moments.py),
+hydrodynamic stresslet (fluid-grain pair forces at the pair midpoint, kernels/rows.py),
 collisional stresslet, grain and fluid Reynolds stresses; the momentum moment Q whose change over
 the averaging window (summary stress_storage) closes wall = bulk + storage; mean grain spin
 Omega* = Omega / gamma_dot. After the steady state (detected on mu_r_wall in strain units):
