@@ -84,3 +84,32 @@ def test_crash_resume_with_a_cold_cache_is_bit_identical(tmp_path):
                        cwd=ROOT, capture_output=True, text=True, timeout=1800)
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.count("bit-identical") == 1, r.stdout  # one line per rank count
+
+
+def test_an_edit_to_an_inlined_source_gets_a_new_cache_folder(tmp_path):
+    """numba's cache checks only the time stamp of the file a kernel is defined in, but the pair
+    loops inline kernels/rows.py, sph/pair_body.py and the formulas: hpc_sphdem divides
+    $NUMBA_CACHE_DIR into one folder per version of those sources, so an edit there compiles
+    anew instead of loading stale machine code. Children of a run share the parent's folder."""
+    import shutil
+
+    copy = tmp_path / "pkg"
+    shutil.copytree(os.path.join(ROOT, "hpc_sphdem"), copy / "hpc_sphdem",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    probe = ("import subprocess, sys, hpc_sphdem; from numba.core import config; print(config.CACHE_DIR); "
+             "print(subprocess.run([sys.executable, '-c', 'import hpc_sphdem; from numba.core import config; "
+             "print(config.CACHE_DIR)'], capture_output=True, text=True).stdout.strip())")
+
+    def folders():
+        env = dict(os.environ, PYTHONPATH=str(copy), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+        env.pop("HPC_SPHDEM_NUMBA_CACHE_BASE", None)
+        out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True,
+                             check=True, cwd=tmp_path).stdout.split()
+        return out[0], out[1]
+
+    before, child = folders()
+    assert before == child and os.path.dirname(before) == str(tmp_path / "cache")
+    rows = copy / "hpc_sphdem" / "kernels" / "rows.py"
+    rows.write_text(rows.read_text() + "\n# an edit\n")
+    after, _ = folders()
+    assert after != before and os.path.dirname(after) == str(tmp_path / "cache")
