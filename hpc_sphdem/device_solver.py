@@ -471,17 +471,8 @@ class DeviceSolver(Solver):
         """Solver.advance with every particle update on the device."""
         d = self.d
         n = self.n
-        if self.rates is None:
-            self.evaluate(self.t)
-            if self.grains is not None:
-                self.grains.absorb(self, self.rates, commit=False, dt_hist=0.5 * self.dt)
-        r0 = self.rates
-        dt = self.compute_dt(r0)
-        self.dt = dt
-        n_sub = 1
-        if self.grains is not None and hasattr(self.grains, "substeps_for"):
-            n_sub = self.grains.substeps_for(dt, self.grains.dt_limit())
-        self.n_sub = n_sub
+        r0, dt = self.start_step()
+        n_sub = self.n_sub
         g = self.phys.g
         hd = 0.5 * dt
         prev = [self._empty(n) for _ in range(5)]  # x, y, vx, vy, rho at t^n

@@ -472,9 +472,9 @@ class Solver:
         return self.dt_limits.dt(ph.cfl)
 
     # -- symplectic step --------------------------------------------------------------------
-    def advance(self):
-        """One symplectic (position-Verlet) step, EQUATIONS.md 'Time stepping'."""
-        a = self.p.a
+    def start_step(self):
+        """The rates at t_n (evaluated unless a diagnostic already did), this step's dt and its
+        rigid-body sub-step count (self.dt, self.n_sub): the start both solvers share."""
         if self.rates is None:
             self.evaluate(self.t)
             if self.grains is not None:
@@ -484,6 +484,12 @@ class Solver:
         dt = self.compute_dt(r0)
         self.dt = dt
         self.n_sub = self.grains.substeps_for(dt, self.grains.dt_limit()) if self.grains is not None else 1
+        return r0, dt
+
+    def advance(self):
+        """One symplectic (position-Verlet) step, EQUATIONS.md 'Time stepping'."""
+        a = self.p.a
+        r0, dt = self.start_step()
         fluid = a["kind"] == FLUID
         g = self.phys.g
         n = len(self.p)

@@ -117,6 +117,18 @@ def _grow(keys, fs):
 
 
 @_jit
+def _record(keys, fs, n, I, J, fsx, fsy):
+    """The new history with contact (I, J)'s spring appended as row n (grown when full)."""
+    if n == keys.shape[0]:
+        keys, fs = _grow(keys, fs)
+    keys[n, 0] = I
+    keys[n, 1] = J
+    fs[n, 0] = fsx
+    fs[n, 1] = fsy
+    return keys, fs, n + 1
+
+
+@_jit
 def _sorted_order(comb, n_rows, stride):
     """The order that sorts the distinct keys comb = row * stride + col (row < n_rows):
     a counting sort by row, then insertion by col within a row (a grain has a few contacts).
@@ -299,13 +311,7 @@ def dem_forces_nb(pos, angle, vel, omega, mass, radius_eq, bound_radius, mobile,
                                           E_star, mu, friction_speed, alpha, dt,
                                           hist_keys, hist_fs,
                                           force, torque, stresslet, plane_force)
-            if n_out == out_keys.shape[0]:
-                out_keys, out_fs = _grow(out_keys, out_fs)
-            out_keys[n_out, 0] = I
-            out_keys[n_out, 1] = kj
-            out_fs[n_out, 0] = fsx
-            out_fs[n_out, 1] = fsy
-            n_out += 1
+            out_keys, out_fs, n_out = _record(out_keys, out_fs, n_out, I, kj, fsx, fsy)
 
     # ---------------- broad phase: cell grid on centroids ----------------
     if n > 1:
@@ -435,13 +441,8 @@ def dem_forces_nb(pos, angle, vel, omega, mass, radius_eq, bound_radius, mobile,
                                                       planes, E_star, mu, friction_speed,
                                                       alpha, dt, hist_keys, hist_fs,
                                                       force, torque, stresslet, plane_force)
-                        if n_out == out_keys.shape[0]:
-                            out_keys, out_fs = _grow(out_keys, out_fs)
-                        out_keys[n_out, 0] = I
-                        out_keys[n_out, 1] = kj
-                        out_fs[n_out, 0] = fsx
-                        out_fs[n_out, 1] = fsy
-                        n_out += 1
+                        out_keys, out_fs, n_out = _record(out_keys, out_fs, n_out, I, kj, fsx,
+                                                          fsy)
 
     # sort the new history lexicographically by (I, J)
     stride = n + n_planes + 1

@@ -61,13 +61,18 @@ def _channel(cfg, kind):
                  fluid_ylim=(0.0, L))
 
 
-class couette:
-    PARAMS = Section({
+def _channel_params(drive_key, drive):
+    """The channel scenes' schema: the gap, what drives the flow, the periodic length, t_end."""
+    return Section({
         "L": F(1.0e-3, 0.0, lo_open=True, doc="gap [m]"),
-        "U": F(1.25e-5, 0.0, lo_open=True, doc="top plate speed [m/s]"),
+        drive_key: drive,
         "aspect": F(1.0, 0.0, 100.0, lo_open=True, doc="periodic length / gap"),
         "t_default": F(1.0, 0.0, lo_open=True, doc="t_end when time.t_end is null [s]"),
     })
+
+
+class couette:
+    PARAMS = _channel_params("U", F(1.25e-5, 0.0, lo_open=True, doc="top plate speed [m/s]"))
 
     @staticmethod
     def build(cfg):
@@ -75,12 +80,8 @@ class couette:
 
 
 class poiseuille:
-    PARAMS = Section({
-        "L": F(1.0e-3, 0.0, lo_open=True, doc="gap [m]"),
-        "F": F(1.0e-4, 0.0, lo_open=True, doc="driving acceleration along x [m/s^2]"),
-        "aspect": F(1.0, 0.0, 100.0, lo_open=True, doc="periodic length / gap"),
-        "t_default": F(1.0, 0.0, lo_open=True, doc="t_end when time.t_end is null [s]"),
-    })
+    PARAMS = _channel_params("F", F(1.0e-4, 0.0, lo_open=True,
+                                    doc="driving acceleration along x [m/s^2]"))
 
     @staticmethod
     def build(cfg):

@@ -16,8 +16,8 @@ from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import B, F, I, Section
 from hpc_sphdem.diagnostics.dimensionless import bagnold
 from hpc_sphdem.diagnostics.rheology import SuspensionDiagnostics
-from hpc_sphdem.scenes.base import Scene, channel_walls, fluid_block, lattice, spacing, with_grains
-from hpc_sphdem.scenes.grain_scenes import SHAPE, shape_from
+from hpc_sphdem.scenes.base import Scene, spacing, with_grains
+from hpc_sphdem.scenes.grain_scenes import SHAPE, shape_from, sheared_cell
 
 
 class couette_suspension:
@@ -65,13 +65,8 @@ class couette_suspension:
         rho0 = cfg["fluid"]["rho0"]
         L = max(1, round(prm["L_over_R"] * R / dp)) * dp
         H = max(1, round(prm["H_over_R"] * R / dp)) * dp
-        gd = prm["Re_p"] * nu / (4 * R * R)
-        Uw = gd * H
-        walls, blocks, nl = channel_walls(cfg, L, H, dp, rho0, v_top=(Uw, 0.0))
-        xf, yf = lattice(0.0, L, 0.0, H, dp)
-        fluid = fluid_block(xf, yf, dp, rho0)
-        if prm["initial_shear"]:
-            fluid["vx"] = gd * fluid["y"]
+        gd, Uw, walls, blocks, nl, fluid = sheared_cell(cfg, L, H, dp, R, prm["Re_p"],
+                                                        prm["initial_shear"])
         shape = shape_from(prm["shape"], R)
         phi = prm["phi"]
         shapes, centres, angles = [], np.zeros((0, 2)), np.zeros(0)

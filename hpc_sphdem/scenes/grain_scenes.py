@@ -38,6 +38,21 @@ def shape_from(cfg_shape, R):
         raise ConfigError(f"params.shape: {e}") from None
 
 
+def sheared_cell(cfg, L, H, dp, R, Re_p, initial_shear):
+    """The Couette cell L x H of the sheared-grain scenes: bottom wall at rest, top wall at
+    gamma_dot H with gamma_dot = Re_p nu / (4 R^2) (Eq. 17), the fluid on the lattice, at rest or
+    on the linear profile. Returns (gamma_dot, U_top, walls, wall blocks, wall layers, fluid)."""
+    rho0 = cfg["fluid"]["rho0"]
+    gd = Re_p * cfg["fluid"]["nu"] / (4 * R * R)
+    U = gd * H
+    walls, blocks, nl = channel_walls(cfg, L, H, dp, rho0, v_top=(U, 0.0))
+    xf, yf = lattice(0.0, L, 0.0, H, dp)
+    fluid = fluid_block(xf, yf, dp, rho0)
+    if initial_shear:
+        fluid["vx"] = gd * fluid["y"]
+    return gd, U, walls, blocks, nl, fluid
+
+
 class shear_disk:
     """One free, neutrally buoyant grain at mid-gap of a Couette cell (top wall at gamma_dot H).
 
@@ -66,13 +81,8 @@ class shear_disk:
         rho0 = cfg["fluid"]["rho0"]
         H = round(prm["H_over_D"] * 2 * R / dp) * dp
         L = max(1, round(prm["L_over_H"] * H / dp)) * dp
-        gd = prm["Re_p"] * nu / (4 * R * R)
-        U = gd * H
-        walls, blocks, nl = channel_walls(cfg, L, H, dp, rho0, v_top=(U, 0.0))
-        xf, yf = lattice(0.0, L, 0.0, H, dp)
-        fluid = fluid_block(xf, yf, dp, rho0)
-        if prm["initial_shear"]:
-            fluid["vx"] = gd * fluid["y"]
+        gd, U, walls, blocks, nl, fluid = sheared_cell(cfg, L, H, dp, R, prm["Re_p"],
+                                                       prm["initial_shear"])
         shape = shape_from(prm["shape"], R)
         centre = (0.5 * L, 0.5 * H)
         gs, parts = with_grains(cfg, fluid, [shape], [centre], [prm["angle"]],
