@@ -155,7 +155,7 @@ def check(ranks, kills, steps, seed, keep=None):
     os.makedirs(cache)  # empty: the first attempt compiles every kernel
     # without the PMIX_/OMPI_ variables of an enclosing MPI process (a test process that imported
     # mpi4py passes them on; an mpirun started with them exits 1 at once, silently)
-    from hpc_sphdem.campaign.local import clean_env
+    from hpc_sphdem.campaign.environment import clean_env
 
     env = dict(clean_env(), NUMBA_CACHE_DIR=cache, NUMBA_NUM_THREADS="1", PYTHONPATH=ROOT)
     scene = os.path.join(work, "scene.yaml")

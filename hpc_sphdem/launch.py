@@ -53,7 +53,7 @@ def run_argv(args, out: str) -> list[str]:
 
 
 def supervise(cmd: list[str], out: str) -> int:
-    from hpc_sphdem.campaign.local import clean_env
+    from hpc_sphdem.campaign.environment import clean_env
     from hpc_sphdem.campaign.states import end_session
 
     started = time.time()

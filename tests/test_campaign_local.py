@@ -209,7 +209,8 @@ exec {PY} {FAKE} "$@"
 
 
 def test_mpi_variables_of_an_enclosing_job_are_not_passed_on(monkeypatch):
-    from hpc_sphdem.campaign.local import clean_env, job_env
+    from hpc_sphdem.campaign.environment import clean_env
+    from hpc_sphdem.campaign.local import job_env
     monkeypatch.setenv("PMIX_NAMESPACE", "x")
     monkeypatch.setenv("OMPI_MCA_orte_launch", "1")
     monkeypatch.setenv("OMPI_MCA_mpi_yield_when_idle", "1")

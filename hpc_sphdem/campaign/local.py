@@ -18,8 +18,8 @@ from pathlib import Path
 
 from . import jobs as J
 from . import states as S
+from .environment import clean_env, project_root
 from .progress import Progress
-from .slurm import project_root
 from .states import session_pids  # noqa: F401  (re-exported for callers and tests)
 
 
@@ -76,19 +76,6 @@ def job_command(rec: dict, jdir: Path, launcher: str, run: list[str]) -> list[st
     from hpc_sphdem.launch import mpirun_prefix
 
     return mpirun_prefix(ranks) + tail
-
-
-_MPI_JOB_VARS = ("PMIX_", "OMPI_COMM_WORLD", "OMPI_MCA_orte_", "OMPI_MCA_ess", "OMPI_MCA_pmix",
-                 "OMPI_APP_CTX", "OMPI_NUM_APP_CTX", "OMPI_UNIVERSE_SIZE", "OMPI_FIRST_RANKS",
-                 "OMPI_ARGV", "OMPI_COMMAND", "OMPI_FILE_LOCATION", "ORTE_SCHIZO_DETECTION")
-
-
-def clean_env(env: dict | None = None) -> dict:
-    """The environment without the variables of an enclosing MPI job: a process that initialised
-    MPI (an mpi4py singleton, a rank) exports PMIX_*/OMPI_* variables to its children, and an
-    mpirun started with them exits 1 at once without a word."""
-    env = dict(os.environ if env is None else env)
-    return {k: v for k, v in env.items() if not k.startswith(_MPI_JOB_VARS)}
 
 
 def job_env(rec: dict) -> dict:

@@ -14,6 +14,7 @@ from typing import Any
 
 import yaml
 
+from .environment import clean_env, project_root
 from .errors import CampaignError
 from .spec import format_time
 
@@ -26,12 +27,6 @@ PROFILE_DEFAULTS: dict[str, Any] = {
     "run_command": "{python} -m hpc_sphdem run", "setup": [], "env": {}, "throttle": 4,
     "signal_minutes": 5, "gpu_directive": "--gres=gpu:{gpus}", "extra_directives": [],
 }
-
-
-def project_root() -> Path:
-    """The folder holding the hpc_sphdem package (the checkout in a development install)."""
-    import hpc_sphdem
-    return Path(hpc_sphdem.__file__).resolve().parent.parent
 
 
 def slurm_dir() -> Path:
@@ -200,8 +195,8 @@ def available() -> bool:
 
 
 def _run(cmd: list[str], timeout: float = 60, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    from .local import clean_env   # sbatch exports this environment to the job: no MPI leftovers
     try:
+        # sbatch exports this environment to the job: no MPI leftovers
         return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd,
                               env=clean_env())
     except FileNotFoundError:
