@@ -269,8 +269,9 @@ def _submit(args, resubmit: bool) -> int:
     camp, exp, mat = _expand_and_write(args)
     cdir = mat.root
     records = [j.record(camp.name) for j in exp.jobs]
-    views, note = S.collect(cdir, records, use_slurm=not args.local)
-    if note and not args.local:
+    from . import slurm as SL
+    views, note = S.collect(cdir, records, (lambda ids: (None, None)) if args.local else SL.live)
+    if note:
         _say(args, f"note: {note}")
     chosen = SUB.eligible(records, views, resubmit, getattr(args, "force", False), args.ids)
     counts = _counts(views)
@@ -309,6 +310,7 @@ def _submit(args, resubmit: bool) -> int:
 @_guard
 def cmd_status(args) -> int:
     """Table of job states from the job folders and squeue/scontrol."""
+    from . import slurm as SL
     from .spec import load_campaign
     camp = load_campaign(args.campaign_file)
     cdir = J.campaign_dir(_root(args), camp.name)
@@ -316,7 +318,7 @@ def cmd_status(args) -> int:
     records = idx["jobs"]
     t0 = time.monotonic()
     while True:
-        views, note = S.collect(cdir, records)
+        views, note = S.collect(cdir, records, SL.live)
         counts = _counts(views)
         busy = counts.get(S.SUBMITTED, 0) + counts.get(S.RUNNING, 0)
         if not args.wait or busy == 0:

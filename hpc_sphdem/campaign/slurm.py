@@ -225,8 +225,16 @@ class SlurmInfo:
     exit_code: str | None = None
 
     @property
+    def pending(self) -> bool:
+        return self.state in LIVE_PENDING
+
+    @property
+    def running(self) -> bool:
+        return self.state in LIVE_RUNNING
+
+    @property
     def live(self) -> bool:
-        return self.state in LIVE_PENDING or self.state in LIVE_RUNNING
+        return self.pending or self.running
 
 
 LIVE_PENDING = {"PENDING", "CONFIGURING", "REQUEUED", "REQUEUE_HOLD", "REQUEUE_FED", "RESIZING"}
@@ -265,6 +273,15 @@ def query(ids: list[str]) -> dict[str, SlurmInfo]:
             for t in _expand_range(task):
                 out.setdefault(f"{f.get('ArrayJobId', a)}_{t}", info)
     return {i: out[i] for i in ids if i in out}
+
+
+def live(ids: list[str]) -> tuple[dict[str, SlurmInfo] | None, str | None]:
+    """Slurm's view of ``ids`` for :func:`.states.collect`: (info, None), or (None, why) when
+    Slurm cannot be asked."""
+    try:
+        return query(ids), None
+    except SlurmUnavailable as e:
+        return None, str(e)
 
 
 def _expand_range(spec: str) -> list[int]:

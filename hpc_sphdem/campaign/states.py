@@ -1,5 +1,6 @@
 """Job states: the campaign's view (state.json) reconciled with what the run wrote (status.json),
-with Slurm (squeue/scontrol) and with the liveness of locally launched processes.
+with the scheduler's word on submitted jobs (an executor's ``live``: Slurm's squeue/scontrol) and
+with the liveness of locally launched processes.
 
     pending --submit--> submitted --task begins--> running --exit 0--> done
                                                            --exit 75 / SIGUSR1, SIGTERM--> timeout
@@ -8,6 +9,9 @@ with Slurm (squeue/scontrol) and with the liveness of locally launched processes
 
 failed and timeout are resumable (``campaign resubmit`` continues from checkpoint.h5) unless the
 run reported a configuration error; done is final.
+
+This module sits below the executors (they record attempts through it), so it imports none of
+them: the scheduler's answer comes in through :func:`collect`'s ``live``.
 """
 from __future__ import annotations
 
@@ -16,9 +20,9 @@ import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable, Protocol
 
 from . import jobs as J
-from .slurm import LIVE_PENDING, LIVE_RUNNING, SlurmInfo
 
 PENDING, SUBMITTED, RUNNING, DONE, FAILED, TIMEOUT = \
     "pending", "submitted", "running", "done", "failed", "timeout"
@@ -66,6 +70,23 @@ def describe_rc(rc: int) -> str:
         except ValueError:
             pass
     return f"exit {rc}"
+
+
+class SchedulerInfo(Protocol):
+    """A scheduler's word on one job (:class:`.slurm.SlurmInfo`)."""
+    state: str                  # the scheduler's own name, shown in reasons (Slurm: TIMEOUT, ...)
+    reason: str | None
+    exit_code: str | None
+
+    @property
+    def pending(self) -> bool: ...
+
+    @property
+    def running(self) -> bool: ...
+
+
+# an executor's ``live``: active Slurm ids -> ({id: info} or None when not asked, note or None)
+Live = Callable[[list[str]], tuple[dict[str, SchedulerInfo] | None, str | None]]
 
 
 @dataclass
@@ -158,7 +179,7 @@ def pid_alive(pid: int | None, tag: str | None = None) -> bool:
 
 def effective(jdir: Path, st: dict, rs: dict | None, slurm: dict | None) -> tuple[str, str | None, bool]:
     """(state, reason, resumable) from state.json ``st``, status.json ``rs`` and Slurm's answer
-    ``slurm`` ({id: SlurmInfo}; None when Slurm could not be asked)."""
+    ``slurm`` ({id: SchedulerInfo}; None when Slurm could not be asked)."""
     cs = st.get("state", PENDING)
     rstate = (rs or {}).get("state")
     if rstate == DONE or cs == DONE:
@@ -176,10 +197,10 @@ def effective(jdir: Path, st: dict, rs: dict | None, slurm: dict | None) -> tupl
             return cs, "awaiting the Slurm job id", True
         if slurm is None:
             return cs, "Slurm not reachable; state as last recorded", True
-        info: SlurmInfo | None = slurm.get(sid)
-        if info is not None and info.state in LIVE_PENDING:
+        info: SchedulerInfo | None = slurm.get(sid)
+        if info is not None and info.pending:
             return SUBMITTED, info.reason if info.reason not in (None, "None") else None, True
-        if info is not None and info.state in LIVE_RUNNING:
+        if info is not None and info.running:
             return RUNNING, None, True
         gone = f"Slurm {info.state}" + (f", exit {info.exit_code}" if info.exit_code else "") \
             if info is not None else "Slurm no longer knows the job"
@@ -231,22 +252,16 @@ def reconcile(jdir: Path, record: dict, slurm: dict | None) -> View:
                 resumable=resumable)
 
 
-def collect(cdir: Path, records: list[dict], *, use_slurm: bool = True) -> tuple[list[View], str | None]:
-    """Views of all jobs; the second item says why Slurm was not asked (None if it was)."""
-    from . import slurm as S
+def collect(cdir: Path, records: list[dict], live: Live) -> tuple[list[View], str | None]:
+    """Views of all jobs. ``live(slurm_ids) -> (info, note)`` is the executor's view of the active
+    Slurm jobs (info None: not asked or not reachable; note: why, to show the user); it is asked
+    only when some job awaits Slurm. The second item is that note."""
     ids = []
     for rec in records:
         st = J.read_state(cdir / rec["id"])
         if st.get("state") in ACTIVE and st.get("slurm_job_id"):
             ids.append(st["slurm_job_id"])
-    info, note = None, None
-    if ids and use_slurm:
-        try:
-            info = S.query(ids)
-        except S.SlurmUnavailable as e:
-            note = str(e)
-    elif ids:
-        note = "Slurm not asked"
+    info, note = live(ids) if ids else (None, None)
     return [reconcile(cdir / rec["id"], rec, info) for rec in records], note
 
 
