@@ -210,7 +210,7 @@ exec {PY} {FAKE} "$@"
 
 def test_mpi_variables_of_an_enclosing_job_are_not_passed_on(monkeypatch):
     from hpc_sphdem.campaign.environment import clean_env
-    from hpc_sphdem.campaign.local import job_env
+    from hpc_sphdem.campaign.executors.local import job_env
     monkeypatch.setenv("PMIX_NAMESPACE", "x")
     monkeypatch.setenv("OMPI_MCA_orte_launch", "1")
     monkeypatch.setenv("OMPI_MCA_mpi_yield_when_idle", "1")
@@ -228,7 +228,7 @@ def test_a_killed_job_is_recorded_only_once_its_ranks_are_gone(tmp_path, monkeyp
     import threading
     import time
 
-    from hpc_sphdem.campaign.local import run_local
+    from hpc_sphdem.campaign.executors.local import run_local
     from hpc_sphdem.campaign.progress import Progress
 
     monkeypatch.delenv("HPC_SPHDEM_RUN_COMMAND", raising=False)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from hpc_sphdem.campaign import slurm as SL
+from hpc_sphdem.campaign.executors import slurm as SL
 from hpc_sphdem.campaign.spec import load_campaign, parse_time
 
 GOLDEN = Path(__file__).resolve().parent / "golden"

@@ -224,12 +224,12 @@ def aggregate(cdir: Path, index: dict, out: Path, say: Callable[[str], None] | N
               figures: bool = True) -> Report:
     from . import figures as F
     from . import html as H
-    from . import slurm as SL
+    from .executors import executor_for
     say = say or (lambda s: None)
     out.mkdir(parents=True, exist_ok=True)
     rep = Report(out=out)
     records_idx = index["jobs"]
-    views, note = S.collect(cdir, records_idx, SL.live)
+    views, note = S.collect(cdir, records_idx, executor_for("slurm").live)
     recs: list[Record] = []
     seen = set()
     for rec, v in zip(records_idx, views):

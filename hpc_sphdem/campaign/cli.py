@@ -18,6 +18,7 @@ from pathlib import Path
 from . import jobs as J
 from . import states as S
 from .errors import CampaignError, one_line
+from .executors.base import say as _say
 
 
 # ------------------------------------------------------------------------------------------ wiring
@@ -68,7 +69,8 @@ def add_subparsers(subparsers) -> None:
         if name == "resubmit":
             p.add_argument("--force", action="store_true",
                            help="also resubmit failures marked not resumable (config errors)")
-        p.set_defaults(func=cmd_submit if name == "submit" else cmd_resubmit)
+        p.set_defaults(func=cmd_submit if name == "submit" else cmd_resubmit,
+                       resubmit=name == "resubmit")
 
     p = csub.add_parser("status", help="table of job states")
     _common(p)
@@ -147,11 +149,6 @@ def _guard(fn):
     return wrapped
 
 
-def _say(args, text: str) -> None:
-    if not getattr(args, "quiet", False):
-        print(text)
-
-
 # ----------------------------------------------------------------------------------------- helpers
 def _root(args) -> Path:
     return (args.jobs_root or J.default_root()).absolute()
@@ -226,28 +223,22 @@ def _say_estimate(args, exp, chosen) -> None:
 
 @_guard
 def cmd_submit(args) -> int:
-    return _submit(args, resubmit=False)
+    """Hand the pending jobs to the executor (Slurm, or this machine with --local)."""
+    return _submit(args)
 
 
 @_guard
 def cmd_resubmit(args) -> int:
-    return _submit(args, resubmit=True)
+    """Hand the failed and timed-out jobs to the executor again; they resume."""
+    return _submit(args)
 
 
-def _submit(args, resubmit: bool) -> int:
+def _submit(args) -> int:
+    """submit / resubmit: choose the jobs here, run them through the executor ``--local`` picks."""
     from . import submit as SUB
-    if args.dry_run and args.local:
-        from .local import job_command, run_command
-        camp, exp = _load(args)
-        cdir = J.campaign_dir(_root(args), camp.name)
-        records = [j.record(camp.name) for j in exp.jobs]
-        SUB.check_ids(records, args.ids, camp.name)
-        views = SUB.views_without_writing(cdir, records)
-        chosen = SUB.eligible(records, views, resubmit, getattr(args, "force", False), args.ids)
-        for rec in chosen:
-            print(" ".join(job_command(rec, cdir / rec["id"], args.launcher, run_command())))
-        print(f"# dry run: would run {len(chosen)} job(s) locally; nothing written")
-        return 0
+    from .executors import executor_for
+    ex = executor_for(args)
+    resubmit = args.resubmit
     if args.dry_run:
         camp, exp = _load(args)
         cdir = J.campaign_dir(_root(args), camp.name)
@@ -255,13 +246,7 @@ def _submit(args, resubmit: bool) -> int:
         SUB.check_ids(records, args.ids, camp.name)
         views = SUB.views_without_writing(cdir, records)
         chosen = SUB.eligible(records, views, resubmit, getattr(args, "force", False), args.ids)
-        if not chosen:
-            print(f"dry run: nothing to {'re' if resubmit else ''}submit")
-            return 0
-        for grp in SUB.plan(camp, cdir, chosen, args, dry_run=True):
-            sys.stdout.write(grp.script)
-            print(f"# dry run: would submit {len(grp.ids)} job(s) as {grp.submission}; "
-                  f"nothing written")
+        ex.dry_run(camp, cdir, chosen, args)
         return 0
     if args.ids:  # an unknown id is refused before anything is written
         camp, exp = _load(args)
@@ -269,8 +254,7 @@ def _submit(args, resubmit: bool) -> int:
     camp, exp, mat = _expand_and_write(args)
     cdir = mat.root
     records = [j.record(camp.name) for j in exp.jobs]
-    from . import slurm as SL
-    views, note = S.collect(cdir, records, (lambda ids: (None, None)) if args.local else SL.live)
+    views, note = S.collect(cdir, records, ex.live)
     if note:
         _say(args, f"note: {note}")
     chosen = SUB.eligible(records, views, resubmit, getattr(args, "force", False), args.ids)
@@ -282,43 +266,22 @@ def _submit(args, resubmit: bool) -> int:
         return 0
     if not resubmit:  # a resubmitted job resumes: its full cost would overstate what is left
         _say_estimate(args, exp, chosen)
-    if args.local:
-        from .local import run_local
-        slots = args.jobs or camp.local.get("jobs")
-        _say(args, f"running {len(chosen)} job(s) locally, {slots or 'auto'} at a time")
-        from .progress import Progress
-        prog = Progress(len(chosen), label="local: ",
-                        stream=open(os.devnull, "w") if args.quiet else None)
-        res = run_local(cdir, chosen, slots=slots, cores=args.cores, launcher=args.launcher,
-                        progress=prog)
-        _say(args, f"local: {len(res.done)} done, {len(res.failed)} failed or timed out"
-                   + (f", {len(res.skipped)} already done" if res.skipped else ""))
-        if res.interrupted:
-            return 130
-        return 0 if not res.failed else 1
-    groups = SUB.plan(camp, cdir, chosen, args, dry_run=False)
-    for grp in groups:
-        SUB.submit_group(cdir, grp)
-        r = grp.resources
-        _say(args, f"submitted {len(grp.ids)} job(s) as Slurm array {grp.slurm_id} "
-                   f"({grp.submission}: {r['ranks']} rank(s) x {r['threads']} thread(s)"
-                   + (f", {r['gpus']} GPU(s)" if r.get("gpus") else "")
-                   + f", {grp.time}); logs {cdir / 'logs'}/{grp.slurm_id}_*.out")
-    return 0
+    return ex.submit(camp, cdir, chosen, args)
 
 
 @_guard
 def cmd_status(args) -> int:
     """Table of job states from the job folders and squeue/scontrol."""
-    from . import slurm as SL
+    from .executors import executor_for
     from .spec import load_campaign
     camp = load_campaign(args.campaign_file)
     cdir = J.campaign_dir(_root(args), camp.name)
     idx = J.load_index(_root(args), camp.name)
     records = idx["jobs"]
+    live = executor_for(args).live
     t0 = time.monotonic()
     while True:
-        views, note = S.collect(cdir, records, SL.live)
+        views, note = S.collect(cdir, records, live)
         counts = _counts(views)
         busy = counts.get(S.SUBMITTED, 0) + counts.get(S.RUNNING, 0)
         if not args.wait or busy == 0:

@@ -73,7 +73,7 @@ def describe_rc(rc: int) -> str:
 
 
 class SchedulerInfo(Protocol):
-    """A scheduler's word on one job (:class:`.slurm.SlurmInfo`)."""
+    """A scheduler's word on one job (:class:`.executors.slurm.SlurmInfo`)."""
     state: str                  # the scheduler's own name, shown in reasons (Slurm: TIMEOUT, ...)
     reason: str | None
     exit_code: str | None

@@ -1,5 +1,7 @@
-"""Slurm: site profiles, array-script rendering from the templates in ``slurm/``, and the thin
-wrappers around sbatch, squeue and scontrol."""
+"""Slurm executor: site profiles, array-script rendering from the templates in ``slurm/``, the
+thin wrappers around sbatch, squeue and scontrol, and the submission itself: the chosen jobs are
+grouped by resources (one array per group), each group's manifest and script are written under
+``<campaign>/submissions/sub-NNNN/``, its jobs marked submitted, and the script sbatched."""
 from __future__ import annotations
 
 import os
@@ -14,9 +16,12 @@ from typing import Any
 
 import yaml
 
-from .environment import clean_env, project_root
-from .errors import CampaignError
-from .spec import format_time
+from .. import jobs as J
+from .. import states as S
+from ..environment import clean_env, project_root
+from ..errors import CampaignError
+from ..spec import Campaign, format_time, parse_time
+from .base import Executor, say
 
 PROFILE_KEYS = ("name", "partition", "gpu_partition", "account", "qos", "launcher", "srun_args",
                 "mpirun_args", "python", "run_command", "setup", "env", "throttle",
@@ -275,15 +280,6 @@ def query(ids: list[str]) -> dict[str, SlurmInfo]:
     return {i: out[i] for i in ids if i in out}
 
 
-def live(ids: list[str]) -> tuple[dict[str, SlurmInfo] | None, str | None]:
-    """Slurm's view of ``ids`` for :func:`.states.collect`: (info, None), or (None, why) when
-    Slurm cannot be asked."""
-    try:
-        return query(ids), None
-    except SlurmUnavailable as e:
-        return None, str(e)
-
-
 def _expand_range(spec: str) -> list[int]:
     spec = spec.split("%")[0]
     vals: list[int] = []
@@ -298,3 +294,134 @@ def _expand_range(spec: str) -> list[int]:
 def cancel(ids: list[str]) -> None:
     if ids:
         _run(["scancel", *ids])
+
+
+# -------------------------------------------------------------------------------------- submission
+@dataclass
+class Group:
+    """One array of a submission: jobs that share their resources."""
+    submission: str
+    ids: list
+    resources: dict
+    script: str
+    manifest: Path
+    script_path: Path
+    time: str
+    slurm_id: str | None = None
+
+
+def next_submission(cdir: Path, offset: int = 0) -> str:
+    n = 0
+    sdir = cdir / "submissions"
+    if sdir.is_dir():
+        for d in sdir.iterdir():
+            m = re.match(r"^sub-(\d+)$", d.name)
+            if m:
+                n = max(n, int(m.group(1)))
+    return f"sub-{n + 1 + offset:04d}"
+
+
+def plan(camp: Campaign, cdir: Path, chosen: list[dict], args) -> list[Group]:
+    """One array per distinct set of resources, each rendered; nothing is written."""
+    profile = load_profile(getattr(args, "profile", None) or camp.slurm.get("profile") or "local")
+    override_time = parse_time(args.time, "--time") if getattr(args, "time", None) else None
+    groups: dict[tuple, list[dict]] = {}
+    for rec in chosen:
+        res = dict(rec["resources"])
+        if override_time:
+            res["time"] = override_time
+        key = tuple(sorted((k, res.get(k)) for k in ("ranks", "threads", "gpus", "nodes", "time",
+                                                     "partition", "mem")))
+        groups.setdefault(key, []).append({**rec, "resources": res})
+    out = []
+    for gi, (key, recs) in enumerate(groups.items()):
+        sub = next_submission(cdir, gi)
+        sdir = cdir / "submissions" / sub
+        res = dict(recs[0]["resources"])
+        spec = ArraySpec(
+            campaign=camp.name, submission=sub, job_ids=[r["id"] for r in recs], resources=res,
+            jobs_dir=cdir, manifest=sdir / "manifest.txt", log_dir=cdir / "logs",
+            throttle=getattr(args, "throttle", None) or camp.slurm.get("throttle"),
+            signal_minutes=getattr(args, "signal_minutes", None) or camp.slurm.get("signal_minutes"),
+            template=getattr(args, "template", None) or camp.slurm.get("template"),
+            job_name=camp.slurm.get("job_name"),
+            extra_directives=tuple(camp.slurm.get("extra_directives") or ()))
+        script = render(spec, profile)
+        out.append(Group(submission=sub, ids=spec.job_ids, resources=res, script=script,
+                         manifest=spec.manifest, script_path=sdir / "job.sbatch",
+                         time=format_time(res["time"])))
+    return out
+
+
+def submit_group(cdir: Path, grp: Group) -> str:
+    """Write the group's manifest and script, mark its jobs submitted, sbatch; return the array
+    id. A refused sbatch puts the jobs back as they were and is recorded in submission.json."""
+    sdir = grp.manifest.parent
+    sdir.mkdir(parents=True, exist_ok=True)
+    (cdir / "logs").mkdir(exist_ok=True)
+    J.write_if_changed(grp.manifest, "".join(f"{i}\n" for i in grp.ids))
+    J.write_if_changed(grp.script_path, grp.script)
+    previous = {}
+    for jid in grp.ids:
+        def mark(cur: dict, jid=jid) -> dict:
+            previous[jid] = dict(cur)
+            cur.update(state=S.SUBMITTED, submission=grp.submission, slurm_job_id=None,
+                       reason=None, launch=None)
+            return cur
+        J.update_state(cdir / jid, mark)
+    try:
+        array_id = sbatch(grp.script_path, cwd=cdir)
+    except CampaignError as e:
+        for jid in grp.ids:
+            def revert(cur: dict, jid=jid) -> dict | None:
+                if cur.get("submission") == grp.submission and cur.get("state") == S.SUBMITTED:
+                    return previous[jid]
+                return None
+            J.update_state(cdir / jid, revert)
+        J.write_if_changed(sdir / "submission.json", J.dump_json(
+            {"submission": grp.submission, "jobs": grp.ids, "error": str(e)}))
+        raise
+    grp.slurm_id = array_id
+    for i, jid in enumerate(grp.ids):
+        def set_id(cur: dict, i=i) -> dict | None:
+            if cur.get("submission") != grp.submission:
+                return None
+            cur["slurm_job_id"] = f"{array_id}_{i}"
+            return cur
+        J.update_state(cdir / jid, set_id)
+    J.write_if_changed(sdir / "submission.json", J.dump_json(
+        {"submission": grp.submission, "slurm_array_id": array_id, "jobs": grp.ids,
+         "resources": grp.resources, "script": str(grp.script_path)}))
+    return array_id
+
+
+class SlurmExecutor(Executor):
+    """The default: the chosen jobs become Slurm arrays; the command returns once they are queued
+    (``campaign status`` follows them)."""
+
+    name = "slurm"
+
+    def dry_run(self, camp: Campaign, cdir: Path, chosen: list[dict], args) -> None:
+        if not chosen:
+            print(f"dry run: nothing to {'re' if args.resubmit else ''}submit")
+            return
+        for grp in plan(camp, cdir, chosen, args):
+            sys.stdout.write(grp.script)
+            print(f"# dry run: would submit {len(grp.ids)} job(s) as {grp.submission}; "
+                  f"nothing written")
+
+    def submit(self, camp: Campaign, cdir: Path, chosen: list[dict], args) -> int:
+        for grp in plan(camp, cdir, chosen, args):
+            submit_group(cdir, grp)
+            r = grp.resources
+            say(args, f"submitted {len(grp.ids)} job(s) as Slurm array {grp.slurm_id} "
+                      f"({grp.submission}: {r['ranks']} rank(s) x {r['threads']} thread(s)"
+                      + (f", {r['gpus']} GPU(s)" if r.get("gpus") else "")
+                      + f", {grp.time}); logs {cdir / 'logs'}/{grp.slurm_id}_*.out")
+        return 0
+
+    def live(self, ids: list[str]) -> tuple[dict[str, SlurmInfo] | None, str | None]:
+        try:
+            return query(ids), None
+        except SlurmUnavailable as e:
+            return None, str(e)

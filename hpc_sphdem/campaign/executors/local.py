@@ -1,5 +1,5 @@
 """Local executor: run a campaign's jobs on this machine with mpirun, ``-j`` at a time, with a
-progress bar. Each job is ``mpirun -n RANKS --bind-to none <run> scene.yaml --out DIR --resume``
+progress bar (``campaign submit --local``). Each job is ``mpirun -n RANKS --bind-to none <run> scene.yaml --out DIR --resume``
 (``--launcher none`` runs single-rank jobs without mpirun).
 
 Ctrl-C / SIGTERM: every running job gets SIGUSR1 (mpirun forwards it), writes a checkpoint and
@@ -16,11 +16,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import jobs as J
-from . import states as S
-from .environment import clean_env, project_root
-from .progress import Progress
-from .states import session_pids  # noqa: F401  (re-exported for callers and tests)
+from .. import jobs as J
+from .. import states as S
+from ..environment import clean_env, project_root
+from ..progress import Progress
+from ..spec import Campaign
+from .base import Executor, say
 
 
 @dataclass
@@ -204,3 +205,33 @@ def _signal_job(proc: subprocess.Popen, sig: int) -> None:
         proc.send_signal(sig)
     except ProcessLookupError:
         pass
+
+
+class LocalExecutor(Executor):
+    """``--local``: the chosen jobs run here and now; the command returns when they are done."""
+
+    name = "local"
+
+    def dry_run(self, camp: Campaign, cdir: Path, chosen: list[dict], args) -> None:
+        run = run_command()
+        for rec in chosen:
+            print(" ".join(job_command(rec, cdir / rec["id"], args.launcher, run)))
+        print(f"# dry run: would run {len(chosen)} job(s) locally; nothing written")
+
+    def submit(self, camp: Campaign, cdir: Path, chosen: list[dict], args) -> int:
+        slots = args.jobs or camp.local.get("jobs")
+        say(args, f"running {len(chosen)} job(s) locally, {slots or 'auto'} at a time")
+        prog = Progress(len(chosen), label="local: ",
+                        stream=open(os.devnull, "w") if args.quiet else None)
+        res = run_local(cdir, chosen, slots=slots, cores=args.cores, launcher=args.launcher,
+                        progress=prog)
+        say(args, f"local: {len(res.done)} done, {len(res.failed)} failed or timed out"
+                  + (f", {len(res.skipped)} already done" if res.skipped else ""))
+        if res.interrupted:
+            return 130
+        return 0 if not res.failed else 1
+
+    def live(self, ids: list[str]) -> tuple[None, None]:
+        """Nothing to ask: a local job's liveness is its process (:func:`..states.effective`), and
+        a job another command gave to Slurm keeps its last recorded state meanwhile."""
+        return None, None
