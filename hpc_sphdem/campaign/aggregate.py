@@ -261,7 +261,7 @@ def aggregate(cdir: Path, index: dict, out: Path, say: Callable[[str], None] | N
         rep.figures, rep.figures_skipped = F.make_all(recs, out)
     elif figures:
         rep.figures_skipped = [("all figures", "no finished job")]
-    H.write_index(out / "index.html", index.get("campaign", ""), rep, cols)
+    H.write_index(out / "index.html", index.get("campaign", ""), rep, cols, QUANTITIES)
     rep.files.append(out / "index.html")
     say(f"aggregate {index.get('campaign', '')}: {len(rep.rows)} finished job(s) -> {out}"
         + (f"; skipped {len(rep.skipped)} unfinished" if rep.skipped else ""))

@@ -5,8 +5,6 @@ import html
 import math
 from pathlib import Path
 
-from .aggregate import QUANTITIES
-
 
 def _cell(v) -> str:
     if v is None:
@@ -27,7 +25,9 @@ def _mean_cell(r, q) -> str:
     return txt + (f" <small>n<sub>eff</sub>={neff}</small>" if neff else "")
 
 
-def write_index(path: Path, campaign: str, rep, cols: list[str]) -> None:
+def write_index(path: Path, campaign: str, rep, cols: list[str], quantities: tuple) -> None:
+    """The page for aggregate's report ``rep``: ``quantities`` are its measured quantities (their
+    means in the table), passed in because the aggregate imports this module, not the reverse."""
     shown = ["id", "label", "phi_nominal", "phi_realised", "Re_p", "density_ratio", "Ba", "shape"]
     shown = [c for c in shown if c in cols]
     parts = [
@@ -46,14 +46,14 @@ def write_index(path: Path, campaign: str, rep, cols: list[str]) -> None:
     ]
     for c in shown:
         parts.append(f"<th class='l'>{html.escape(c)}</th>")
-    for q in QUANTITIES:
+    for q in quantities:
         parts.append(f"<th>{html.escape(q)}</th>")
     parts.append("<th class='l'>wall = bulk μr within 95 %?</th></tr>")
     for r in rep.rows:
         parts.append("<tr>")
         for c in shown:
             parts.append(f"<td class='l'>{_cell(r.get(c))}</td>")
-        for q in QUANTITIES:
+        for q in quantities:
             parts.append(f"<td>{_mean_cell(r, q)}</td>")
         parts.append(f"<td class='l'>{_cell(r.get('mu_r_wall_bulk_agree'))}</td></tr>")
     parts.append("</table>")
