@@ -1,6 +1,6 @@
-"""Local executor: run a campaign's jobs on this machine with mpirun, ``-j`` at a time, with a
-progress bar (``campaign submit --local``). Each job is ``mpirun -n RANKS --bind-to none <run> scene.yaml --out DIR --resume``
-(``--launcher none`` runs single-rank jobs without mpirun).
+"""Local executor (``campaign submit --local``): run a campaign's jobs on this machine with
+mpirun, ``-j`` at a time, with a progress bar. Each job is ``mpirun -n RANKS --bind-to none <run>
+scene.yaml --out DIR --resume`` (``--launcher none`` runs single-rank jobs without mpirun).
 
 Ctrl-C / SIGTERM: every running job gets SIGUSR1 (mpirun forwards it), writes a checkpoint and
 exits 75, so it is recorded as "timeout, resumable" and ``campaign resubmit --local`` continues it.
