@@ -224,11 +224,12 @@ def aggregate(cdir: Path, index: dict, out: Path, say: Callable[[str], None] | N
               figures: bool = True) -> Report:
     from . import figures as F
     from . import html as H
+    from .executors import executor_for
     say = say or (lambda s: None)
     out.mkdir(parents=True, exist_ok=True)
     rep = Report(out=out)
     records_idx = index["jobs"]
-    views, note = S.collect(cdir, records_idx)
+    views, note = S.collect(cdir, records_idx, executor_for("slurm").live)
     recs: list[Record] = []
     seen = set()
     for rec, v in zip(records_idx, views):
@@ -260,7 +261,7 @@ def aggregate(cdir: Path, index: dict, out: Path, say: Callable[[str], None] | N
         rep.figures, rep.figures_skipped = F.make_all(recs, out)
     elif figures:
         rep.figures_skipped = [("all figures", "no finished job")]
-    H.write_index(out / "index.html", index.get("campaign", ""), rep, cols)
+    H.write_index(out / "index.html", index.get("campaign", ""), rep, cols, QUANTITIES)
     rep.files.append(out / "index.html")
     say(f"aggregate {index.get('campaign', '')}: {len(rep.rows)} finished job(s) -> {out}"
         + (f"; skipped {len(rep.skipped)} unfinished" if rep.skipped else ""))
