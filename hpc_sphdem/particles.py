@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+# the particle kind codes, written here only (kernels/rows.py and every backend import them)
 FLUID, WALL, GRAIN = 0, 1, 2
 
 # field name -> dtype; every array has the particle count as its first axis

@@ -17,10 +17,12 @@ import subprocess
 
 import numpy as np
 
+from hpc_sphdem.particles import FLUID, GRAIN, WALL
+
 
 def _grain_spin(s, period=0.0):
     """Angular velocity of each grain from its particles' velocities (rigid: omega = r x v / r^2)."""
-    g = s["kind"] == 2
+    g = s["kind"] == GRAIN
     if not g.any():
         return {}, None
     body = s["body"][g]
@@ -121,7 +123,7 @@ def render_snapshot(path, index=-1, out=None, dpi=130):
         cfg = yaml.safe_load(f["config"].attrs["yaml"]) if "config" in f and "yaml" in f["config"].attrs else {}
     period = float(info.get("lx", info.get("L", 0.0)) or 0.0)
     dp = float(info.get("dp") or (cfg.get("resolution") or {}).get("dp") or 0.0)
-    fluid, wall, grain = s["kind"] == 0, s["kind"] == 1, s["kind"] == 2
+    fluid, wall, grain = s["kind"] == FLUID, s["kind"] == WALL, s["kind"] == GRAIN
     if dp <= 0:  # the median nearest-neighbour distance of a sample of particles
         pts = np.column_stack([s["x"], s["y"]])[:: max(1, len(s["x"]) // 400)]
         d = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])

@@ -99,37 +99,43 @@ def _errbar(ax, x, rs, q, label, **kw):
 BARS = "bars: 95 % intervals from each series' correlation time; hollow: series too short"
 
 
+def _grouped(rs, key):
+    """{key(r): [rows]} of the rows, in their order within each group."""
+    series: dict = {}
+    for r in rs:
+        series.setdefault(key(r), []).append(r)
+    return series
+
+
+def _finish(fig, ax, xlabel, ylabel, title, legend_size=7):
+    """Axis labels, title, legend and the error bars' note of a one-panel figure."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=legend_size)
+    fig.text(0.01, 0.005, BARS, fontsize=5.5)
+
+
 # --------------------------------------------------------------------------------------- figures
 def fig15(recs, path):
     rs = _need([r for r in recs if is_disk(r)] or recs, "gamma_dot", "mu_r_wall_mean")
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    series: dict = {}
-    for r in rs:
-        series.setdefault((_v(r, "phi_nominal"), _v(r, "density_ratio")), []).append(r)
+    series = _grouped(rs, lambda r: (_v(r, "phi_nominal"), _v(r, "density_ratio")))
     for (phi, rho), g in sorted(series.items()):
         _errbar(ax, [_v(r, "gamma_dot") for r in g], g, "mu_r_wall", f"φ={100 * phi:.0f}%, ρs/ρf={rho:g}")
-    ax.set_xlabel("shear rate γ̇ [1/s]")
-    ax.set_ylabel("relative viscosity μr")
-    ax.set_title("Flow curves (cf. Fig. 15)")
-    ax.legend(fontsize=7)
-    fig.text(0.01, 0.005, BARS, fontsize=5.5)
+    _finish(fig, ax, "shear rate γ̇ [1/s]", "relative viscosity μr", "Flow curves (cf. Fig. 15)")
     return _save(fig, path)
 
 
 def fig16(recs, path):
     rs = _need(recs, "mu_r_wall_mean")
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    series: dict = {}
-    for r in rs:
-        series.setdefault((shape_of(r), _v(r, "Re_p"), _v(r, "density_ratio")), []).append(r)
+    series = _grouped(rs, lambda r: (shape_of(r), _v(r, "Re_p"), _v(r, "density_ratio")))
     for (shape, re, rho), g in sorted(series.items(), key=lambda kv: str(kv[0])):
         _errbar(ax, [phi_of(r) for r in g], g, "mu_r_wall", f"{shape}, Re_p={re:g}, ρs/ρf={rho:g}",
                 linestyle="-" if shape == "disk" else "none")
-    ax.set_xlabel("solid fraction φ (realised)")
-    ax.set_ylabel("relative viscosity μr")
-    ax.set_title("μr against φ (cf. Fig. 16)")
-    ax.legend(fontsize=6)
-    fig.text(0.01, 0.005, BARS, fontsize=5.5)
+    _finish(fig, ax, "solid fraction φ (realised)", "relative viscosity μr",
+            "μr against φ (cf. Fig. 16)", legend_size=6)
     return _save(fig, path)
 
 
@@ -236,40 +242,38 @@ def _with_profile(recs, key):
     return rs
 
 
+def _concentration_figure(rs, label_of, title, path):
+    """One panel of solid-fraction profiles, one line per row (Figs. 21-23)."""
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    _profiles(ax, rs, "phi", label_of)
+    ax.set_ylabel("local solid fraction")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
 def fig21(recs, path):
     rs = _with_profile([r for r in recs if is_disk(r)] or recs, "phi")
     rs = _select(rs, lambda r: _v(r, "phi_nominal"), lambda r: (_v(r, "Re_p"), _v(r, "density_ratio")))
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    _profiles(ax, rs, "phi", lambda r: f"φ={100 * _v(r, 'phi_nominal'):.0f}%")
-    ax.set_ylabel("local solid fraction")
-    ax.set_title(f"Concentration profiles, Re_p={_v(rs[0], 'Re_p'):g}, "
-                 f"ρs/ρf={_v(rs[0], 'density_ratio'):g} (cf. Fig. 21)", fontsize=9)
-    ax.legend(fontsize=7)
-    return _save(fig, path)
+    return _concentration_figure(rs, lambda r: f"φ={100 * _v(r, 'phi_nominal'):.0f}%",
+                                 f"Concentration profiles, Re_p={_v(rs[0], 'Re_p'):g}, "
+                                 f"ρs/ρf={_v(rs[0], 'density_ratio'):g} (cf. Fig. 21)", path)
 
 
 def fig22(recs, path):
     rs = _with_profile([r for r in recs if is_disk(r)] or recs, "phi")
     rs = _select(rs, lambda r: (_v(r, "Re_p"), _v(r, "density_ratio")), lambda r: _v(r, "phi_nominal"))
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    _profiles(ax, rs, "phi", lambda r: f"Re_p={_v(r, 'Re_p'):g}, ρs/ρf={_v(r, 'density_ratio'):g}")
-    ax.set_ylabel("local solid fraction")
-    ax.set_title(f"Concentration profiles, φ={100 * _v(rs[0], 'phi_nominal'):.0f}% (cf. Fig. 22)",
-                 fontsize=9)
-    ax.legend(fontsize=7)
-    return _save(fig, path)
+    return _concentration_figure(
+        rs, lambda r: f"Re_p={_v(r, 'Re_p'):g}, ρs/ρf={_v(r, 'density_ratio'):g}",
+        f"Concentration profiles, φ={100 * _v(rs[0], 'phi_nominal'):.0f}% (cf. Fig. 22)", path)
 
 
 def fig23(recs, path):
     rs = _with_profile(recs, "phi")
     rs = _select(rs, shape_of, lambda r: (_v(r, "phi_nominal"), _v(r, "Re_p"), _v(r, "density_ratio")))
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    _profiles(ax, rs, "phi", shape_of)
-    ax.set_ylabel("local solid fraction")
-    ax.set_title(f"Concentration by grain shape, φ={100 * _v(rs[0], 'phi_nominal'):.0f}%, "
-                 f"Re_p={_v(rs[0], 'Re_p'):g} (cf. Fig. 23)", fontsize=9)
-    ax.legend(fontsize=7)
-    return _save(fig, path)
+    return _concentration_figure(rs, shape_of,
+                                 f"Concentration by grain shape, φ={100 * _v(rs[0], 'phi_nominal'):.0f}%, "
+                                 f"Re_p={_v(rs[0], 'Re_p'):g} (cf. Fig. 23)", path)
 
 
 def fig24(recs, path):
@@ -342,16 +346,10 @@ def fig26(recs, path):
 def fig27(recs, path):
     rs = _need([r for r in recs if is_disk(r)] or recs, "omega_star_mean")
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    series: dict = {}
-    for r in rs:
-        series.setdefault((_v(r, "Re_p"), _v(r, "density_ratio")), []).append(r)
+    series = _grouped(rs, lambda r: (_v(r, "Re_p"), _v(r, "density_ratio")))
     for (re, rho), g in sorted(series.items()):
         _errbar(ax, [phi_of(r) for r in g], g, "omega_star", f"Re_p={re:g}, ρs/ρf={rho:g}")
-    ax.set_xlabel("solid fraction φ (realised)")
-    ax.set_ylabel("Ω* = Ω / γ̇")
-    ax.set_title("Mean grain rotation (cf. Fig. 27)")
-    ax.legend(fontsize=7)
-    fig.text(0.01, 0.005, BARS, fontsize=5.5)
+    _finish(fig, ax, "solid fraction φ (realised)", "Ω* = Ω / γ̇", "Mean grain rotation (cf. Fig. 27)")
     return _save(fig, path)
 
 
@@ -361,9 +359,7 @@ def fig28(recs, path):
     for ax, kind, key, name in ((axes[0], "ellipse", "AR", "aspect ratio AR"),
                                 (axes[1], "sunflower", "CV", "convexity CV")):
         sel = [r for r in rs if str(r.row.get("shape") or "disk") in ("disk", kind)]
-        series: dict = {}
-        for r in sel:
-            series.setdefault((_v(r, "phi_nominal"), _v(r, "Re_p"), _v(r, "density_ratio")), []).append(r)
+        series = _grouped(sel, lambda r: (_v(r, "phi_nominal"), _v(r, "Re_p"), _v(r, "density_ratio")))
         with_variants = {k: g for k, g in series.items() if any(not is_disk(r) for r in g)}
         for (p, re, rho), g in sorted((with_variants or series).items()):
             x = [1.0 if is_disk(r) else _v(r, key) for r in g]

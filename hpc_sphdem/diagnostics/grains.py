@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from hpc_sphdem.diagnostics.base import Diagnostics
+from hpc_sphdem.particles import FLUID
 
 
 class GrainDiagnostics(Diagnostics):
@@ -77,7 +78,7 @@ class MomentumDiagnostics(GrainDiagnostics):
     def row(self, sim, base=None):
         s = sim.solver
         a = s.p.a
-        fl = a["kind"] == 0
+        fl = a["kind"] == FLUID
         m = a["mass"][fl]
         px, py = m * a["vx"][fl], m * a["vy"][fl]
         pmax = float(np.sqrt(px * px + py * py).max()) if fl.any() else 0.0

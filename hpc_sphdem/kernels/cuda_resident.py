@@ -546,7 +546,7 @@ def spin_torque_k(kind, mass, dspin, out):
     s = cuda.grid(1)
     if s >= out.shape[0]:
         return
-    out[s] = mass[s] * dspin[s] if kind[s] != 0 else 0.0
+    out[s] = mass[s] * dspin[s] if kind[s] != FLUID else 0.0
 
 
 @cuda.jit(**_ker_opts)
@@ -567,5 +567,5 @@ def spin_step_k(kind, coef, rate, base, spin):
     i = cuda.grid(1)
     if i >= spin.shape[0]:
         return
-    if kind[i] == 0:
+    if kind[i] == FLUID:
         spin[i] = base[i] + coef * rate[i]

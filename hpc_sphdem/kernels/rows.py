@@ -28,11 +28,8 @@ import math
 from hpc_sphdem.sph.formulas import (ALPHA_2D, no_slip_velocity,  # noqa: F401
                                      position_divergence_term, shear_moment_term, sps_stress,
                                      wendland_f, wendland_f_q, wendland_w)
+from hpc_sphdem.particles import FLUID, GRAIN, WALL  # noqa: F401  (the kind codes, once)
 from hpc_sphdem.sph.pair_body import pair_continuity, pair_momentum, rebind  # noqa: F401
-
-FLUID = 0
-WALL = 1
-GRAIN = 2
 
 # params layout (float64 array)
 P_H, P_NU, P_ETA2, P_RHO0, P_C0, P_DELTA, P_GX, P_GY, P_BCOEFF, P_GAMMA, P_CS_DP2, P_CI_DP2 = range(12)
