@@ -297,7 +297,7 @@ class DeviceSolver(Solver):
                                                   got[2][side], a1, a2, a3)
             row += m
 
-    def evaluate(self, t):
+    def evaluate(self, t, half_step=False):
         k = self.k
         ph = self.phys
         d = self.d
@@ -371,9 +371,14 @@ class DeviceSolver(Solver):
         params = self.d_params
         if getattr(ph, "local_norm", False) and nt:
             # per sorted row after the params (Solver.local_viscosity_factors), ghosts refreshed
+            # at the half step, this step's t_n values (Solver.local_viscosity_factors)
             m4 = self._empty(nt)
-            k.shear_moment(S["x"], S["y"], vol_s, S["own"], S["cell"], start, ncx, ncy,
-                           self.d_params, m4)
+            if half_step and self.moments_tn is not None and self.moments_tn.shape[0] == n:
+                kc.gather_owned(self.moments_tn, perm, n, m4)
+            else:
+                k.shear_moment(S["x"], S["y"], vol_s, S["own"], S["cell"], start, ncx, ncy,
+                               self.d_params, m4)
+                self.moments_tn = kc.scatter_rows(m4, perm, n, self._empty(n))
             self._refresh3(halo, inv, m4, m4, m4)
             npar = self.d_params.shape[0]
             params = self._empty(npar + nt)
@@ -489,7 +494,7 @@ class DeviceSolver(Solver):
             kc._copy_k[_blocks(n), TPB](d["spin"], spin_n, n)
             kr.spin_step_k[_blocks(n), TPB](d["kind"], hd / self.phys.spin_l2, r0.dspin, spin_n,
                                             d["spin"])
-        r = self.evaluate(self.t + hd)
+        r = self.evaluate(self.t + hd, half_step=True)
         self.half_rates = r
         if self.grains is not None:
             if n_sub == 1:

@@ -188,6 +188,7 @@ class Solver:
         self.stresslet_due = True
         self.rates = None
         self.half_rates = None
+        self.moments_tn = None  # the local normalisation's M_i at t_n, owned order (reused at t_n+1/2)
         self.n_escaped = 0  # fluid dropped on leaving the box (free surface only), this rank
         self.mass_escaped = 0.0
 
@@ -206,7 +207,7 @@ class Solver:
         self.has_solids = bool(np.any(particles.kind != FLUID))
 
     # -- one evaluation ---------------------------------------------------------------------
-    def evaluate(self, t):
+    def evaluate(self, t, half_step=False):
         k = self.k
         a = self.p.a
         n = len(self.p)
@@ -320,7 +321,7 @@ class Solver:
         params = self.params
         if ph.local_norm:
             params = np.concatenate([self.params, self.local_viscosity_factors(
-                S, vol_s, start, ncx, ncy, perm, halo)])
+                S, vol_s, start, ncx, ncy, perm, halo, reuse=half_step)])
         spin_args = (spin_s, dspin) if ph_spin else ()
         k.fluid_rates(S["x"], S["y"], S["vx"], S["vy"], vex, vey, S["rho"], pe, S["mass"], vol_s,
                       S["kind"], S["own"], S["cell"], start, ncx, ncy, params, self.flags, txx,
@@ -405,7 +406,7 @@ class Solver:
         vex[m] += d * tx
         vey[m] += d * ty
 
-    def local_viscosity_factors(self, S, vol_s, start, ncx, ncy, perm, halo):
+    def local_viscosity_factors(self, S, vol_s, start, ncx, ncy, perm, halo, reuse=False):
         """c_i = S0 / M_i per sorted row (sph.local_viscosity_normalisation).
 
         The central form's shear stress is the lattice sum M_i, which carries the cos(4 theta)
@@ -414,16 +415,26 @@ class Solver:
         mean of its two rows' M_i / S0 keeps the stress exact whatever the offset, and keeps the
         pair force central (no torque on a turning grain). Clipped to +-20 %: a row whose
         support is not full (none in closed cells) is not a lattice effect.
+
+        ``reuse`` (the half-step evaluation): the owned rows' M_i of this step's t_n evaluation
+        instead of a new pass. M_i changes as rows slide past each other, by 4.4 % over half a
+        spacing; in half a step they move ~0.02 dp (Mach <= 0.1, C = 0.2), so the lag is far
+        below the effect corrected, and the pass was a third of the pair loop's cost.
         """
         from hpc_sphdem.kernels import cpu
 
         nt = len(vol_s)
-        m4 = np.empty(nt)
-        # host arrays here, so the CPU kernel serves a backend that has no own version
-        getattr(self.k, "shear_moment", cpu.shear_moment)(
-            S["x"], S["y"], vol_s, S["own"], S["cell"], start, ncx, ncy, self.params, m4)
+        n = len(self.p)
         comb = np.empty(nt)
-        comb[perm] = m4
+        if reuse and self.moments_tn is not None and len(self.moments_tn) == n:
+            comb[:n] = self.moments_tn
+        else:
+            m4 = np.empty(nt)
+            # host arrays here, so the CPU kernel serves a backend that has no own version
+            getattr(self.k, "shear_moment", cpu.shear_moment)(
+                S["x"], S["y"], vol_s, S["own"], S["cell"], start, ncx, ncy, self.params, m4)
+            comb[perm] = m4
+            self.moments_tn = comb[:n].copy()
         halo.refresh(comb)  # halo rows need their owners' full-support sums
         m4 = comb[perm]
         c = np.ones(nt)
@@ -507,7 +518,7 @@ class Solver:
             a["spin"] += (hd / self.phys.spin_l2) * np.where(fluid, r0.dspin, 0.0)
         # no wrap here: an owned particle that crossed the periodic seam in the half step must
         # stay next to its neighbours on this rank (the halo sends it shifted); migrate() wraps
-        r = self.evaluate(self.t + hd)
+        r = self.evaluate(self.t + hd, half_step=True)
         self.half_rates = r
         if self.grains is not None:
             self.grains.absorb(self, r, commit=True, dt_hist=dt, contacts=self.n_sub == 1)

@@ -422,17 +422,3 @@ def test_momentum_conserved_in_periodic_box():
         0.5 * mass * R * R * out["omega"] ** 2).sum(axis=1)
     assert ke[-1] < ke[0]
 
-
-def test_history_order_is_argsorts_for_distinct_keys():
-    """The kernel sorts its new tangential history with its own counting/insertion sort (numba's
-    quicksort cost a third of the kernel's compile time): the same order as np.argsort for any
-    set of distinct (grain, partner) keys, including empty ones and crowded grains."""
-    from hpc_sphdem.dem.contacts import _sorted_order
-
-    rng = np.random.default_rng(3)
-    for trial in range(300):
-        n = int(rng.integers(1, 40))
-        stride = int(rng.integers(n + 1, 3 * n + 6))
-        size = int(rng.integers(0, min(n * stride, 200) + 1))
-        keys = rng.choice(n * stride, size=size, replace=False).astype(np.int64)
-        assert np.array_equal(_sorted_order(keys, n, stride), np.argsort(keys)), trial

@@ -104,15 +104,10 @@ def _hist_lookup(keys, I, J):
 
 @_jit
 def _grow(keys, fs):
-    # element loops, not slice assignment: numba's broadcasting checks format their shape errors
-    # as strings, which cost more compile time than the rest of this kernel's helpers
     k2 = np.empty((2 * keys.shape[0] + 16, 2), dtype=np.int64)
     f2 = np.empty((2 * keys.shape[0] + 16, 2), dtype=np.float64)
-    for q in range(keys.shape[0]):
-        k2[q, 0] = keys[q, 0]
-        k2[q, 1] = keys[q, 1]
-        f2[q, 0] = fs[q, 0]
-        f2[q, 1] = fs[q, 1]
+    k2[: keys.shape[0]] = keys
+    f2[: keys.shape[0]] = fs
     return k2, f2
 
 
@@ -126,36 +121,6 @@ def _record(keys, fs, n, I, J, fsx, fsy):
     fs[n, 0] = fsx
     fs[n, 1] = fsy
     return keys, fs, n + 1
-
-
-@_jit
-def _sorted_order(comb, n_rows, stride):
-    """The order that sorts the distinct keys comb = row * stride + col (row < n_rows):
-    a counting sort by row, then insertion by col within a row (a grain has a few contacts).
-    What np.argsort gives for distinct keys, without compiling numba's quicksort."""
-    k = comb.shape[0]
-    counts = np.zeros(n_rows + 1, dtype=np.int64)
-    for q in range(k):
-        counts[comb[q] // stride + 1] += 1
-    for r in range(n_rows):
-        counts[r + 1] += counts[r]
-    order = np.empty(k, dtype=np.int64)
-    for q in range(k):
-        r = comb[q] // stride
-        order[counts[r]] = q
-        counts[r] += 1
-    lo = 0
-    for r in range(n_rows):
-        hi = counts[r]
-        for a in range(lo + 1, hi):
-            q = order[a]
-            b = a
-            while b > lo and comb[order[b - 1]] > comb[q]:
-                order[b] = order[b - 1]
-                b -= 1
-            order[b] = q
-        lo = hi
-    return order
 
 
 @_jit
@@ -449,7 +414,7 @@ def dem_forces_nb(pos, angle, vel, omega, mass, radius_eq, bound_radius, mobile,
     comb = np.empty(n_out, dtype=np.int64)
     for q in range(n_out):
         comb[q] = out_keys[q, 0] * stride + (out_keys[q, 1] + n_planes)
-    perm = _sorted_order(comb, n, stride)
+    perm = np.argsort(comb)
     new_keys = np.empty((n_out, 2), dtype=np.int64)
     new_fs = np.empty((n_out, 2))
     for q in range(n_out):

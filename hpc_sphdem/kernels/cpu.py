@@ -344,31 +344,26 @@ def fluid_rates_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, ce
             continue
         nb = np.empty(NB_CAP, np.int64)
         total = _ZERO_SUMS
+        m = 0
         fluid_i = kind[i] == FLUID
-        kx0, kx1, ky, ky1 = _cell_block(cell[i], ncx, ncy)
-        # one call site of the inlined pair body (see fluid_rates_sym_general): fill the buffer
-        # row by row of the neighbour cell rows, fold it, go on until they are exhausted (the
-        # chunks fold at the same counts as before, so the sums are added in the same order)
-        j = start[ky * ncx + kx0]
-        more = True
-        while more:
-            m = 0
-            while m < NB_CAP:
-                if j >= start[ky * ncx + kx1 + 1]:
-                    ky += 1
-                    if ky < ky1:
-                        j = start[ky * ncx + kx0]
-                        continue
-                    more = False
-                    break
-                if _separation(x, y, i, j)[2] < support2 and j != i and \
-                        (fluid_i or kind[j] == FLUID):
-                    nb[m] = j
-                    m += 1
-                j += 1
-            total = _fold_sums(total, _pair_sums(
-                i, nb, m, x, y, vx, vy, vvx, vvy, rho, p, mass, vol, fl, txx, txy, tyy,
-                inv_h, fk, eta2, flags, total[5], kind, params, spin))
+        kx0, kx1, ky0, ky1 = _cell_block(cell[i], ncx, ncy)
+        for ky in range(ky0, ky1):
+            row = ky * ncx
+            for j in range(start[row + kx0], start[row + kx1 + 1]):
+                if _separation(x, y, i, j)[2] >= support2 or j == i:
+                    continue
+                if not fluid_i and kind[j] != FLUID:
+                    continue
+                nb[m] = j
+                m += 1
+                if m == NB_CAP:
+                    total = _fold_sums(total, _pair_sums(
+                        i, nb, m, x, y, vx, vy, vvx, vvy, rho, p, mass, vol, fl, txx, txy, tyy,
+                        inv_h, fk, eta2, flags, total[5], kind, params, spin))
+                    m = 0
+        total = _fold_sums(total, _pair_sums(
+            i, nb, m, x, y, vx, vy, vvx, vvy, rho, p, mass, vol, fl, txx, txy, tyy,
+            inv_h, fk, eta2, flags, total[5], kind, params, spin))
         _store_rates(i, total, ax, ay, drho, gcx, gcy, vsig, dspin, True)
 
 
@@ -495,6 +490,7 @@ def fluid_rates_sym_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own
                     yi = y[i]
                     fluid_i = kind[i] == FLUID
                     own_i = own[i] != 0
+                    m = 0
                     a0 = 0.0
                     a1 = 0.0
                     a2 = 0.0
@@ -502,47 +498,41 @@ def fluid_rates_sym_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own
                     a4 = 0.0
                     a5 = 0.0
                     a6 = 0.0
-                    # one call site of the inlined pair body (each one costs as much compile
-                    # time as the rest of the kernel): fill the buffer from the two j ranges
-                    # (seg 0: this row from i + 1, seg 1: the next row), sum it, go on until
-                    # both are exhausted (a last call with m = 0 adds zeros)
-                    seg = 0
-                    j = i + 1
-                    more = True
-                    while more:
-                        m = 0
-                        while m < NB_CAP:
-                            if j >= (e0 if seg == 0 else e1):
-                                if seg == 0:
-                                    seg = 1
-                                    j = b1
-                                    continue
-                                more = False
-                                break
+                    for seg in range(2):
+                        for j in range(i + 1 if seg == 0 else b1, e0 if seg == 0 else e1):
                             dx = xi - x[j]
                             dy = yi - y[j]
-                            if dx * dx + dy * dy < support2 and (fluid_i or kind[j] == FLUID) \
-                                    and (own_i or own[j] != 0):
-                                nb[m] = j
-                                m += 1
-                            j += 1
-                        b0, b1_, b2, b3, b4, b5, b6 = _pair_sums_sym(
-                            i, nb, m, x, y, vx, vy, vvx, vvy, rho, inv_rho, p, mass, inv_mass, vol,
-                            fl, txx, txy, tyy, kind, params, flags, acc, spin)
-                        a0 += b0
-                        a1 += b1_
-                        a2 += b2
-                        a3 += b3
-                        a4 += b4
-                        a5 = max(a5, b5)
-                        a6 += b6
-                    acc[i, A_X] += a0
-                    acc[i, A_Y] += a1
-                    acc[i, A_RHO] += a2
-                    acc[i, A_GX] += a3
-                    acc[i, A_GY] += a4
-                    acc[i, A_VS] = max(acc[i, A_VS], a5)
-                    acc[i, A_SPIN] += a6
+                            if dx * dx + dy * dy >= support2:
+                                continue
+                            if not fluid_i and kind[j] != FLUID:
+                                continue
+                            if not own_i and own[j] == 0:
+                                continue
+                            nb[m] = j
+                            m += 1
+                            if m == NB_CAP:
+                                b0, b1_, b2, b3, b4, b5, b6 = _pair_sums_sym(
+                                    i, nb, m, x, y, vx, vy, vvx, vvy, rho, inv_rho, p, mass,
+                                    inv_mass, vol, fl, txx, txy, tyy, kind, params, flags, acc,
+                                    spin)
+                                a0 += b0
+                                a1 += b1_
+                                a2 += b2
+                                a3 += b3
+                                a4 += b4
+                                a5 = max(a5, b5)
+                                a6 += b6
+                                m = 0
+                    b0, b1_, b2, b3, b4, b5, b6 = _pair_sums_sym(
+                        i, nb, m, x, y, vx, vy, vvx, vvy, rho, inv_rho, p, mass, inv_mass, vol, fl,
+                        txx, txy, tyy, kind, params, flags, acc, spin)
+                    acc[i, A_X] += a0 + b0
+                    acc[i, A_Y] += a1 + b1_
+                    acc[i, A_RHO] += a2 + b2
+                    acc[i, A_GX] += a3 + b3
+                    acc[i, A_GY] += a4 + b4
+                    acc[i, A_VS] = max(acc[i, A_VS], max(a5, b5))
+                    acc[i, A_SPIN] += a6 + b6
     for i in prange(n):
         sums = _ZERO_SUMS
         if own[i] != 0:

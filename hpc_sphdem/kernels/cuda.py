@@ -243,6 +243,25 @@ def scatter_rows(src, perm, nown, out):
     return out
 
 
+@cuda.jit(**_ker_opts)
+def _gather_owned_k(src, perm, nown, dst):
+    s = cuda.grid(1)
+    if s < perm.shape[0]:
+        r = perm[s]
+        if r < nown:
+            dst[s] = src[r]
+
+
+def gather_owned(src, perm, nown, out):
+    """out[s] = src[perm[s]] for the owned rows (perm[s] < nown) of a sorted array, the inverse
+    of scatter_rows; the ghost rows are left for a halo refresh."""
+    d_src, d_perm = to_device(src), to_device(perm)
+    n = d_perm.shape[0]
+    if n:
+        _gather_owned_k[_blocks(n), TPB](d_src, d_perm, nown, out)
+    return out
+
+
 # -- cell lists ------------------------------------------------------------------------------
 @cuda.jit(**_ker_opts)
 def _cell_hist_k(x, y, x0, y0, inv_cs, ncx, ncy, cell, start):
