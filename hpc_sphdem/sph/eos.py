@@ -12,5 +12,4 @@ def sound_speed(sph: dict, v_ref: float, floor: float = 0.0) -> float:
     """c0 [m/s] from the resolved ``sph`` section and the scene's reference speed v_ref [m/s]."""
     if sph["c0"] is not None:
         return sph["c0"]
-    c0 = sph["c0_factor"] * v_ref
-    return max(c0, floor) if floor > 0.0 else c0
+    return max(sph["c0_factor"] * v_ref, floor)
