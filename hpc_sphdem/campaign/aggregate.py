@@ -1,7 +1,8 @@
 """Aggregation: every finished job's run.h5 -> one summary row (steady-state means, their standard
 errors and 95 % intervals from the series' own correlation time, effective sample counts, the
 too-short flag, and whether wall and bulk mu_r agree) -> summary.csv, summary.h5, the paper's
-figures (PNG) and index.html.
+figures (PNG), its claims checked against the rows (claims.py: claims.csv, claims.md) and
+index.html.
 
 A job contributes exactly one row, keyed by its id (the campaign index has each id once), however
 many attempts it took; jobs that are not done are listed as skipped with their state.
@@ -30,7 +31,9 @@ CASE_FIELDS = ("phi_nominal", "phi_realised", "Re_p", "density_ratio", "Ba", "ga
 STATS = ("mean", "sem", "ci95", "neff", "tau", "short")
 AGREEMENT = ("mu_r_wall_bulk_agree", "mu_r_wall_bulk_z")
 PROFILE_KEYS = ("z", "phi", "rho", "fluid_fraction", "u_fluid", "u_grain")
-PAIR_KEYS = ("theta_deg", "g", "g_contact", "g_r", "r_edges", "g_r_theta")
+PAIR_KEYS = ("theta_deg", "g", "g_contact", "g_r", "r_edges", "g_r_theta", "counts", "expected")
+# the cell in grain radii and the resolution in particles per diameter (what a cell can show)
+CELL_FIELDS = ("L_over_R", "H_over_R", "D_over_dp")
 
 
 @dataclass
@@ -50,6 +53,9 @@ class Report:
     figures: list = field(default_factory=list)        # (file, title, caption)
     figures_skipped: list = field(default_factory=list)  # (name, reason)
     files: list = field(default_factory=list)
+    claims: list = field(default_factory=list)         # claims.ClaimResult, the paper's order
+    cell_note: str | None = None                        # what cells this small can show
+    reduced_study: str = ""                             # link to the reduced study's page
 
 
 def _py(v: Any) -> Any:
@@ -103,6 +109,8 @@ def read_run(path: Path, rec: dict) -> Record:
         if row["mu_r_wall_bulk_agree"] is None:
             row["mu_r_wall_bulk_agree"], row["mu_r_wall_bulk_z"] = wall_bulk_agreement(row)
         row["stats"] = stats
+        row["profile_samples"] = attrs.get("profile_samples")
+        row.update(cell_geometry(f))
         profiles, pair = {}, {}
         g = f.get("diagnostics/profiles")
         if g is not None:
@@ -121,6 +129,24 @@ def read_run(path: Path, rec: dict) -> Record:
     row["repeat"] = rec.get("repeat")
     return Record(row=row, profiles=profiles, pair=pair,
                   series={k: v for k, v in series.items() if k in ("t", "mu_r_wall", "mu_r_bulk")})
+
+
+def cell_geometry(f) -> dict:
+    """CELL_FIELDS of a run: from its scene info (/info: L, H, R, dp), else from the scene's
+    parameters in /config (a run written without /info); None where neither says."""
+    info = {k: _py(v) for k, v in f["info"].attrs.items()} if "info" in f else {}
+    if all(isinstance(info.get(k), (int, float)) and info[k] > 0 for k in ("L", "H", "R", "dp")):
+        return {"L_over_R": info["L"] / info["R"], "H_over_R": info["H"] / info["R"],
+                "D_over_dp": 2 * info["R"] / info["dp"]}
+    import yaml
+    try:
+        scene = yaml.safe_load(f["config"].attrs["yaml"]) or {}
+    except (KeyError, yaml.YAMLError):
+        scene = {}
+    params, res = scene.get("params") or {}, scene.get("resolution") or {}
+    return {"L_over_R": params.get("L_over_R"), "H_over_R": params.get("H_over_R"),
+            # dp given outright needs R to say D/dp: left unknown
+            "D_over_dp": res.get("n") if res.get("dp") is None else None}
 
 
 def last_half_stats(x: np.ndarray) -> dict:
@@ -222,6 +248,7 @@ def group_repeats(rows: list[dict]) -> list[dict]:
 
 def aggregate(cdir: Path, index: dict, out: Path, say: Callable[[str], None] | None = print,
               figures: bool = True) -> Report:
+    from . import claims as C
     from . import figures as F
     from . import html as H
     from .executors import executor_for
@@ -261,15 +288,25 @@ def aggregate(cdir: Path, index: dict, out: Path, say: Callable[[str], None] | N
         rep.figures, rep.figures_skipped = F.make_all(recs, out)
     elif figures:
         rep.figures_skipped = [("all figures", "no finished job")]
+    rep.claims = C.evaluate(recs)
+    rep.cell_note = C.small_cell_note(rep.rows, rep.claims)
+    rep.reduced_study = C.reduced_study_link(out)
+    write_csv(out / "claims.csv", C.as_rows(rep.claims), list(C.COLUMNS))
+    (out / "claims.md").write_text(C.markdown(rep.claims, rep.cell_note, rep.reduced_study))
+    rep.files += [out / "claims.csv", out / "claims.md"]
     H.write_index(out / "index.html", index.get("campaign", ""), rep, cols, QUANTITIES)
     rep.files.append(out / "index.html")
     say(f"aggregate {index.get('campaign', '')}: {len(rep.rows)} finished job(s) -> {out}"
         + (f"; skipped {len(rep.skipped)} unfinished" if rep.skipped else ""))
     for jid, label, state, reason in rep.skipped:
         say(f"  skipped {jid} ({label}): {state}" + (f" - {reason}" if reason else ""))
-    say(f"  wrote summary.csv, summary.h5, {len(rep.figures)} figure(s) and {out / 'index.html'}")
+    say(f"  wrote summary.csv, summary.h5, claims.csv, claims.md, {len(rep.figures)} figure(s) "
+        f"and {out / 'index.html'}")
     for name, reason in rep.figures_skipped:
         say(f"  figure {name} not written: {reason}")
     if note:
         say(f"  note: {note}")
+    say(C.table(rep.claims))
+    if rep.cell_note:
+        say(f"  small cells: see {out / 'index.html'} and {C.REDUCED_STUDY.as_posix()}")
     return rep
