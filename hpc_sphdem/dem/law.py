@@ -57,22 +57,20 @@ def effective_modulus(E_i, nu_i, E_j, nu_j):
     return 1.0 / ((1.0 - nu_i * nu_i) / E_i + (1.0 - nu_j * nu_j) / E_j)
 
 
-def effective_radius(R_i, R_j):
-    """R* of Eq. 12; ``R_j = inf`` (a flat wall) gives R_i."""
-    if math.isinf(R_j):
-        return R_i
-    if math.isinf(R_i):
-        return R_j
-    return R_i * R_j / (R_i + R_j)
+def reduced(a_i, a_j):
+    """The pair's reduced value a_i a_j / (a_i + a_j); an infinite one (a flat wall, a fixed
+    grain) gives the other: R* of Eq. 12 from the radii, M* of Eq. 13 from whole-grain masses."""
+    if math.isinf(a_j):
+        return a_i
+    if math.isinf(a_i):
+        return a_j
+    return a_i * a_j / (a_i + a_j)
 
 
-def effective_mass(M_i, M_j):
-    """M* of Eq. 13 from whole-grain masses; an infinite mass (wall, fixed grain) gives the other."""
-    if math.isinf(M_j):
-        return M_i
-    if math.isinf(M_i):
-        return M_j
-    return M_i * M_j / (M_i + M_j)
+#: R* of Eq. 12; ``R_j = inf`` (a flat wall) gives R_i.
+effective_radius = reduced
+#: M* of Eq. 13 from whole-grain masses; an infinite mass (wall, fixed grain) gives the other.
+effective_mass = reduced
 
 
 def normal_stiffness(E_star, R_star):
