@@ -53,6 +53,15 @@ def spacing(cfg, reference_length, default_n):
     return reference_length / n
 
 
+def grain_resolution(cfg, default_n):
+    """(params, R, D, dp) of a scene sized by its grain radius params.R: D = 2 R, and dp from the
+    resolution, default_n particles per grain diameter by default."""
+    prm = cfg["params"]
+    R = prm["R"]
+    D = 2 * R
+    return prm, R, D, spacing(cfg, D, default_n)
+
+
 def wall_layers(cfg):
     """Enough layers of wall particles to fill one kernel support."""
     return int(math.ceil(2.0 * cfg["sph"]["h_factor"] - 1e-9))

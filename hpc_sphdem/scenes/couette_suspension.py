@@ -16,7 +16,7 @@ from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import B, F, I, Section
 from hpc_sphdem.diagnostics.dimensionless import bagnold
 from hpc_sphdem.diagnostics.rheology import SuspensionDiagnostics
-from hpc_sphdem.scenes.base import Scene, spacing, with_grains
+from hpc_sphdem.scenes.base import Scene, grain_resolution, with_grains
 from hpc_sphdem.scenes.grain_scenes import SHAPE, shape_from, sheared_cell
 
 
@@ -55,10 +55,7 @@ class couette_suspension:
 
     @staticmethod
     def build(cfg):
-        prm = cfg["params"]
-        R = prm["R"]
-        D = 2 * R
-        dp = spacing(cfg, D, 30)
+        prm, R, D, dp = grain_resolution(cfg, 30)
         if D / dp < 6 - 1e-9:
             raise ConfigError(f"resolution.dp: {D / dp:.3g} particles per grain diameter; need >= 6")
         nu = cfg["fluid"]["nu"]

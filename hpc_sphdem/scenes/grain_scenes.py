@@ -10,8 +10,8 @@ from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import B, F, I, S, Section, Spec
 from hpc_sphdem.diagnostics.grains import CollisionDiagnostics, GrainDiagnostics, MomentumDiagnostics
 from hpc_sphdem.geometry.shapes import make_shape
-from hpc_sphdem.scenes.base import (Scene, box_walls, channel_walls, fluid_block, lattice, spacing,
-                                    with_grains)
+from hpc_sphdem.scenes.base import (Scene, box_walls, channel_walls, fluid_block, grain_resolution,
+                                    lattice, spacing, with_grains)
 from hpc_sphdem.sph.eos import sound_speed
 
 SHAPE = Section({
@@ -74,9 +74,7 @@ class shear_disk:
 
     @classmethod
     def build(cls, cfg, default_shape="disk"):
-        prm = cfg["params"]
-        R = prm["R"]
-        dp = spacing(cfg, 2 * R, 16)
+        prm, R, _, dp = grain_resolution(cfg, 16)
         nu = cfg["fluid"]["nu"]
         rho0 = cfg["fluid"]["rho0"]
         H = round(prm["H_over_D"] * 2 * R / dp) * dp
@@ -129,10 +127,7 @@ class settling_disk:
 
     @staticmethod
     def build(cfg):
-        prm = cfg["params"]
-        R = prm["R"]
-        D = 2 * R
-        dp = spacing(cfg, D, 16)
+        prm, R, D, dp = grain_resolution(cfg, 16)
         rho0 = cfg["fluid"]["rho0"]
         nu = cfg["fluid"]["nu"]
         W = round(prm["W_over_D"] * D / dp) * dp
@@ -176,9 +171,7 @@ class collision:
 
     @staticmethod
     def build(cfg):
-        prm = cfg["params"]
-        R = prm["R"]
-        dp = spacing(cfg, 2 * R, 20)
+        prm, R, _, dp = grain_resolution(cfg, 20)
         shape = shape_from(prm["shape"], R)
         rb = shape.bounding_radius()
         gap = prm["gap_over_R"] * R

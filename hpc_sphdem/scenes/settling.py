@@ -17,7 +17,8 @@ import numpy as np
 from hpc_sphdem.config import ConfigError
 from hpc_sphdem.config.schema import F, S, Section
 from hpc_sphdem.diagnostics.grains import SettlingDiagnostics
-from hpc_sphdem.scenes.base import Scene, box_walls, fluid_block, lattice, require_cells, spacing, with_grains
+from hpc_sphdem.scenes.base import (Scene, box_walls, fluid_block, grain_resolution, lattice,
+                                    require_cells, spacing, with_grains)
 from hpc_sphdem.scenes.grain_scenes import shape_from
 from hpc_sphdem.sph.eos import sound_speed
 
@@ -106,10 +107,7 @@ class dkt:
 
     @staticmethod
     def build(cfg):
-        prm = cfg["params"]
-        R = prm["R"]
-        D = 2 * R
-        dp = spacing(cfg, D, 8)
+        prm, R, D, dp = grain_resolution(cfg, 8)
         require_cells(cfg, "params.R", D, dp, 4)
         W = round(prm["W"] / dp) * dp
         H = round(prm["H"] / dp) * dp
