@@ -47,6 +47,16 @@ def lattice_laplacian_norm(h_factor, form="central"):
     return 2.0 / op
 
 
+def _bits(src, table):
+    """The OR of the bits of module src named in table, (condition, name), whose condition holds
+    (only those are looked up: kernels.cuda has no FREE_SURFACE)."""
+    f = 0
+    for on, name in table:
+        if on:
+            f |= getattr(src, name)
+    return f
+
+
 class Physics:
     """Everything the kernels need, derived once from the resolved config and the scene."""
 
@@ -118,37 +128,25 @@ class Physics:
         return p
 
     def flags(self, k):
-        f = 0
-        if self.delta > 0:
-            f |= k.DENSITY_DIFFUSION
-            if self.hydrostatic:
-                f |= k.HYDROSTATIC_DIFFUSION
-        if self.sps:
-            f |= k.SPS
-        if self.shifting:
-            f |= k.SHIFTING
-        if self.viscosity == "lo_shao":
-            f |= k.LO_SHAO
-        elif self.viscosity == "spin":
-            f |= k.SPIN_VISCOSITY
-        elif self.viscosity == "mixed":
-            # without grain particles every pair takes the Lo & Shao form: the same numbers from
-            # the variant without the per-pair grain test
-            f |= k.MIXED_VISCOSITY if self.grains else k.LO_SHAO
-        if self.local_norm:
-            f |= getattr(k, "LOCAL_VISC_NORM", 0)
-        if self.free_surface:
-            f |= k.FREE_SURFACE
+        """The term bits of backend k's kernels for these physics, and the solver-only bits."""
+        diffusion = self.delta > 0
+        terms = ((diffusion, "DENSITY_DIFFUSION"),
+                 (diffusion and self.hydrostatic, "HYDROSTATIC_DIFFUSION"),
+                 (self.sps, "SPS"),
+                 (self.shifting, "SHIFTING"),
+                 (self.viscosity == "lo_shao", "LO_SHAO"),
+                 (self.viscosity == "spin", "SPIN_VISCOSITY"),
+                 # without grain particles every pair takes the Lo & Shao form: the same numbers
+                 # from the variant without the per-pair grain test
+                 (self.viscosity == "mixed", "MIXED_VISCOSITY" if self.grains else "LO_SHAO"),
+                 (self.local_norm, "LOCAL_VISC_NORM"),
+                 (self.free_surface, "FREE_SURFACE"))
         # solver-only bits (kernels.cpu.SOLVER_ONLY_BITS): the same on every backend
-        if self.grains:
-            f |= _cpu_bits.GRAINS
-            if self.dem:
-                f |= _cpu_bits.DEM
-        if np.any(self.g != 0.0):
-            f |= _cpu_bits.GRAVITY
-        if self.grains and self.stresslet:
-            f |= _cpu_bits.GRAIN_STRESSLET
-        return f
+        solver_only = ((self.grains, "GRAINS"),
+                       (self.grains and self.dem, "DEM"),
+                       (np.any(self.g != 0.0), "GRAVITY"),
+                       (self.grains and self.stresslet, "GRAIN_STRESSLET"))
+        return _bits(k, terms) | _bits(_cpu_bits, solver_only)
 
 
 class Rates:
