@@ -81,6 +81,7 @@ def _run(args) -> int:
 def _launch(args, out, plan) -> int:
     """--ranks N: this process starts mpirun and relays stop signals (hpc_sphdem.launch)."""
     from hpc_sphdem import launch
+    from hpc_sphdem.campaign.environment import mpirun_prefix
     from hpc_sphdem.io import run_folder
 
     if not 1 <= args.ranks <= 100000:
@@ -89,7 +90,7 @@ def _launch(args, out, plan) -> int:
         raise ConfigError("--ranks: starts mpirun itself; run it without mpirun around it")
     if plan.move:
         print(f"{out}: the old run moved to {run_folder.move_aside(out, plan)}")
-    return launch.supervise(launch.mpirun_prefix(args.ranks) + launch.run_argv(args, out), out)
+    return launch.supervise(mpirun_prefix(args.ranks) + launch.run_argv(args, out), out)
 
 
 def _launcher_rank() -> int:

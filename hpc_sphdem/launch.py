@@ -33,13 +33,6 @@ def catch_stop_signals_early() -> None:
             pass
 
 
-def mpirun_prefix(ranks: int) -> list[str]:
-    cmd = ["mpirun", "-n", str(ranks), "--bind-to", "none"]
-    if ranks > (os.cpu_count() or 1):
-        cmd.append("--oversubscribe")
-    return cmd
-
-
 def run_argv(args, out: str) -> list[str]:
     """The ranks' own command line: the same run, minus what the launcher already did."""
     cmd = [sys.executable, "-m", "hpc_sphdem", "run", args.scene, "--out", out]

@@ -1,6 +1,7 @@
 """What every process the campaign starts needs to know about its surroundings: where the
-checkout is and which inherited variables must not reach a child. Both executors and the run
-supervisor (:mod:`hpc_sphdem.launch`) use it, so it imports nothing of the campaign."""
+checkout is, which inherited variables must not reach a child and how mpirun starts N ranks.
+Both executors and the run supervisor (:mod:`hpc_sphdem.launch`) use it, so it imports nothing
+of the campaign (nor of :mod:`hpc_sphdem.launch`: no loop between the two)."""
 from __future__ import annotations
 
 import os
@@ -24,3 +25,11 @@ def clean_env(env: dict | None = None) -> dict:
     mpirun started with them exits 1 at once without a word."""
     env = dict(os.environ if env is None else env)
     return {k: v for k, v in env.items() if not k.startswith(_MPI_JOB_VARS)}
+
+
+def mpirun_prefix(ranks: int) -> list[str]:
+    """mpirun's part of the command line of an N-rank run (oversubscribed past the cores)."""
+    cmd = ["mpirun", "-n", str(ranks), "--bind-to", "none"]
+    if ranks > (os.cpu_count() or 1):
+        cmd.append("--oversubscribe")
+    return cmd

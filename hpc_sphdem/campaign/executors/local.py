@@ -18,7 +18,7 @@ from pathlib import Path
 
 from .. import jobs as J
 from .. import states as S
-from ..environment import clean_env, project_root
+from ..environment import clean_env, mpirun_prefix, project_root
 from ..progress import Progress
 from ..spec import Campaign
 from .base import Executor, say
@@ -74,8 +74,6 @@ def job_command(rec: dict, jdir: Path, launcher: str, run: list[str]) -> list[st
     tail = [*run, str(jdir / J.SCENE), "--out", str(jdir), "--resume"]
     if launcher == "none" and ranks == 1:
         return tail
-    from hpc_sphdem.launch import mpirun_prefix
-
     return mpirun_prefix(ranks) + tail
 
 
