@@ -1,7 +1,8 @@
 """The architecture as import contracts (`[tool.importlinter]` in pyproject.toml), checked with
 import-linter: physics formulas below loops, kernels below ranks and files, the physics packages
 below the solver, the slab decomposition, diagnostics and the step rule below what uses them; the
-campaign's modules without import cycles, in layers, with its two executors independent."""
+campaign's modules without import cycles, in layers, with its two executors independent and no
+import of the run launcher."""
 from __future__ import annotations
 
 import os
@@ -24,7 +25,7 @@ def _lint(cwd, pythonpath):
 def test_every_import_contract_is_kept():
     r = _lint(ROOT, ROOT)
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
-    assert "9 kept, 0 broken" in r.stdout, r.stdout[-2000:]
+    assert "10 kept, 0 broken" in r.stdout, r.stdout[-2000:]
 
 
 def test_an_import_across_a_layer_is_caught(tmp_path):
