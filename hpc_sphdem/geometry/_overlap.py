@@ -140,9 +140,20 @@ G_RB, G_RIN, G_SAG, G_EMAX, G_MMAX = 0, 1, 2, 3, 4
 B_X0, B_X1, B_Y0, B_Y1, B_WALL, B_GAP, B_CELL = 0, 1, 2, 3, 4, 5, 6
 
 
+@njit(cache=True)
 def polygon_offset(G, k, s, gap):
     """Outward offset d of grain type k at scale s (see module docstring)."""
     return s * G[k, G_SAG] * SAG_SAFETY + 0.5 * gap + 1e-12 * G[k, G_RB]
+
+
+@njit(cache=True)
+def reach(G, k, s, gap, disk_mode):
+    """(rb, d) of grain type k at scale s: the radius of the bounding circle of its W (a disk's
+    own radius plus gap/2) and its polygon's outward offset d (0 for a disk)."""
+    if disk_mode:
+        return s * G[k, G_RB] + 0.5 * gap, 0.0
+    d = polygon_offset(G, k, s, gap)
+    return s * G[k, G_RB] + d * G[k, G_MMAX], d
 
 
 @njit(cache=True)
@@ -154,12 +165,7 @@ def _conflicts(g, x, y, s, k, Wc, X, Y, S, T, W, NV, G, B, periodic, disk_mode,
     Lx = B[B_X1] - B[B_X0]
     cx = min(max(int((x - B[B_X0]) / B[B_CELL]), 0), ncx - 1)
     cy = min(max(int((y - B[B_Y0]) / B[B_CELL]), 0), ncy - 1)
-    if disk_mode:
-        rbg = s * G[k, G_RB] + 0.5 * gap
-        dg = 0.0
-    else:
-        dg = s * G[k, G_SAG] * SAG_SAFETY + 0.5 * gap + 1e-12 * G[k, G_RB]
-        rbg = s * G[k, G_RB] + dg * G[k, G_MMAX]
+    rbg, dg = reach(G, k, s, gap, disk_mode)
     ring = G[k, G_RIN] * s
     emg = G[k, G_EMAX] * s + 2.0 * dg * G[k, G_MMAX]
     ng = NV[k]
@@ -178,12 +184,7 @@ def _conflicts(g, x, y, s, k, Wc, X, Y, S, T, W, NV, G, B, periodic, disk_mode,
                 if j != g:
                     kj = T[j]
                     sj = S[j]
-                    if disk_mode:
-                        rbj = sj * G[kj, G_RB] + 0.5 * gap
-                        dj = 0.0
-                    else:
-                        dj = sj * G[kj, G_SAG] * SAG_SAFETY + 0.5 * gap + 1e-12 * G[kj, G_RB]
-                        rbj = sj * G[kj, G_RB] + dj * G[kj, G_MMAX]
+                    rbj, dj = reach(G, kj, sj, gap, disk_mode)
                     lim = rbg + rbj
                     for img in range(-1, 2):
                         if img != 0 and not periodic:
@@ -222,7 +223,7 @@ def _try(g, x, y, th, s, k, Wc, X, Y, S, T, W, V, M, NV, G, B, periodic, disk_mo
             return False
     else:
         n = NV[k]
-        d = s * G[k, G_SAG] * SAG_SAFETY + 0.5 * gap + 1e-12 * G[k, G_RB]
+        d = polygon_offset(G, k, s, gap)
         c = math.cos(th)
         sn = math.sin(th)
         ylo = 1e300
@@ -318,7 +319,7 @@ def kernel(mode, order, start, scale, rnd, stall, step, rot, grow,
         for g in range(N):
             if placed[g] and not disk_mode:
                 k = T[g]
-                d = S[g] * G[k, G_SAG] * SAG_SAFETY + 0.5 * B[B_GAP] + 1e-12 * G[k, G_RB]
+                d = polygon_offset(G, k, S[g], B[B_GAP])
                 c = math.cos(TH[g])
                 sn = math.sin(TH[g])
                 for i in range(NV[k]):

@@ -154,10 +154,7 @@ def _shape_geometry(shapes: Sequence[Shape], n_vertices, poly_tol) -> _Geom:
 
 
 def _rb_eff(geom: _Geom, k: int, s: float, gap: float) -> float:
-    G = geom.G
-    if geom.disk_mode:
-        return s * G[k, 0] + 0.5 * gap
-    return s * G[k, 0] + K.polygon_offset(G, k, s, gap) * G[k, 4]
+    return K.reach(geom.G, k, s, gap, geom.disk_mode)[0]
 
 
 def _as_shapes(shape_or_shapes) -> list[Shape]:
