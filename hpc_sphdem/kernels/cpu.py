@@ -346,10 +346,9 @@ def fluid_rates_general(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, ce
         total = _ZERO_SUMS
         m = 0
         fluid_i = kind[i] == FLUID
-        kx0, kx1, ky0, ky1 = _cell_block(cell[i], ncx, ncy)
-        for ky in range(ky0, ky1):
-            row = ky * ncx
-            for j in range(start[row + kx0], start[row + kx1 + 1]):
+        row0, row1, width = _cell_block(cell[i], ncx, ncy)
+        for row in range(row0, row1, ncx):
+            for j in range(start[row], start[row + width]):
                 if _separation(x, y, i, j)[2] >= support2 or j == i:
                     continue
                 if not fluid_i and kind[j] != FLUID:

@@ -520,10 +520,9 @@ def _fluid_rates_kernel(flags):
         total = _ZERO_SUMS
         sums = _ZERO_SUMS
         m = 0
-        kx0, kx1, ky0, ky1 = _cell_block(cell[i], ncx, ncy)
-        for ky in range(ky0, ky1):
-            row = ky * ncx
-            for j in range(start[row + kx0], start[row + kx1 + 1]):
+        row0, row1, width = _cell_block(cell[i], ncx, ncy)
+        for row in range(row0, row1, ncx):
+            for j in range(start[row], start[row + width]):
                 dx, dy, r2 = _separation(x, y, i, j)
                 if r2 >= support2 or j == i:
                     continue

@@ -59,12 +59,15 @@ def kernel_scalars(params):
 
 
 def cell_block(c, ncx, ncy):
-    """The cells within one cell of cell c, clipped to the grid, as (kx0, kx1, ky0, ky1): rows
-    ky0 <= ky < ky1, each the cells kx0..kx1, whose particles are one contiguous range of the
-    sorted arrays (cells are row-major, x fastest)."""
+    """The cells within one cell of cell c, clipped to the grid, as (row0, row1, width): rows of
+    width cells that begin at the cells row in range(row0, row1, ncx), each row's particles one
+    contiguous range start[row] <= j < start[row + width] of the sorted arrays (cells are
+    row-major, x fastest)."""
     cx = c % ncx
     cy = c // ncx
-    return max(cx - 1, 0), min(cx + 1, ncx - 1), max(cy - 1, 0), min(cy + 2, ncy)
+    kx0 = max(cx - 1, 0)
+    return (max(cy - 1, 0) * ncx + kx0, min(cy + 2, ncy) * ncx + kx0,
+            min(cx + 1, ncx - 1) - kx0 + 1)
 
 
 def separation(x, y, i, j):
@@ -100,10 +103,9 @@ def extrapolate_solid_row(i, x, y, vx, vy, rho, p, kind, own, acc_x, acc_y, omeg
     svy = 0.0
     sdx = 0.0
     sdy = 0.0
-    kx0, kx1, ky0, ky1 = cell_block(cell[i], ncx, ncy)
-    for ky in range(ky0, ky1):
-        row = ky * ncx
-        for j in range(start[row + kx0], start[row + kx1 + 1]):
+    row0, row1, width = cell_block(cell[i], ncx, ncy)
+    for row in range(row0, row1, ncx):
+        for j in range(start[row], start[row + width]):
             if kind[j] != FLUID:
                 continue
             dx, dy, r2 = separation(x, y, i, j)
@@ -148,10 +150,9 @@ def extrapolate_spin_row(i, x, y, spin, kind, own, cell, start, ncx, ncy, params
     support2 = 4.0 * h * h
     sw = 0.0
     ss = 0.0
-    kx0, kx1, ky0, ky1 = cell_block(cell[i], ncx, ncy)
-    for ky in range(ky0, ky1):
-        row = ky * ncx
-        for j in range(start[row + kx0], start[row + kx1 + 1]):
+    row0, row1, width = cell_block(cell[i], ncx, ncy)
+    for row in range(row0, row1, ncx):
+        for j in range(start[row], start[row + width]):
             if kind[j] != FLUID:
                 continue
             r2 = separation(x, y, i, j)[2]
@@ -179,10 +180,9 @@ def sps_row(i, x, y, vx, vy, rho, mass, kind, own, cell, start, ncx, ncy, params
     dudy = 0.0
     dvdx = 0.0
     dvdy = 0.0
-    kx0, kx1, ky0, ky1 = cell_block(cell[i], ncx, ncy)
-    for ky in range(ky0, ky1):
-        row = ky * ncx
-        for j in range(start[row + kx0], start[row + kx1 + 1]):
+    row0, row1, width = cell_block(cell[i], ncx, ncy)
+    for row in range(row0, row1, ncx):
+        for j in range(start[row], start[row + width]):
             if j == i:
                 continue
             dx, dy, r2 = separation(x, y, i, j)
@@ -214,10 +214,9 @@ def surface_divergence_row(i, x, y, vol, kind, own, cell, start, ncx, ncy, param
         return
     h, inv_h, fk, _, support2 = kernel_scalars(params)
     s = 0.0
-    kx0, kx1, ky0, ky1 = cell_block(cell[i], ncx, ncy)
-    for ky in range(ky0, ky1):
-        row = ky * ncx
-        for j in range(start[row + kx0], start[row + kx1 + 1]):
+    row0, row1, width = cell_block(cell[i], ncx, ncy)
+    for row in range(row0, row1, ncx):
+        for j in range(start[row], start[row + width]):
             r2 = separation(x, y, i, j)[2]
             if r2 >= support2 or j == i:
                 continue
@@ -237,10 +236,9 @@ def shear_moment_row(i, x, y, vol, own, cell, start, ncx, ncy, params, out):
         return
     h, inv_h, fk, eta2, _ = kernel_scalars(params)
     s = 0.0
-    kx0, kx1, ky0, ky1 = cell_block(cell[i], ncx, ncy)
-    for ky in range(ky0, ky1):
-        row = ky * ncx
-        for j in range(start[row + kx0], start[row + kx1 + 1]):
+    row0, row1, width = cell_block(cell[i], ncx, ncy)
+    for row in range(row0, row1, ncx):
+        for j in range(start[row], start[row + width]):
             dx, dy, r2 = separation(x, y, i, j)
             s += shear_moment_term(vol[j], wendland_f_q(math.sqrt(r2) * inv_h, fk), dx, dy,
                                    1.0 / (r2 + eta2))
@@ -329,10 +327,9 @@ def grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, o
         me = (mass[i], vol[i], rho[i], 1.0 / rho[i], rho[i], p[i], vex[i], vey[i], vx[i], vy[i],
               0.0, 1.0, c_i, sp_i, 0.0, 0.0, 0.0)
         hm = -0.5 * mass[i]
-        kx0, kx1, ky0, ky1 = cell_block(cell[i], ncx, ncy)
-        for ky in range(ky0, ky1):
-            row = ky * ncx
-            for j in range(start[row + kx0], start[row + kx1 + 1]):
+        row0, row1, width = cell_block(cell[i], ncx, ncy)
+        for row in range(row0, row1, ncx):
+            for j in range(start[row], start[row + width]):
                 if kind[j] != FLUID:
                     continue
                 dx, dy, r2 = separation(x, y, i, j)
