@@ -216,12 +216,17 @@ def _gather_k(src, perm, dst):
 
 
 @cuda.jit(**_ker_opts)
-def _scatter_rows_k(src, perm, nown, dst):
+def _owned_rows_k(src, perm, nown, dst, to_sorted):
+    """The owned rows (perm[s] < nown) between sorted order s and owned order perm[s]: dst[s] =
+    src[perm[s]] with to_sorted, else dst[perm[s]] = src[s]."""
     s = cuda.grid(1)
     if s < perm.shape[0]:
         r = perm[s]
         if r < nown:
-            dst[r] = src[s]
+            if to_sorted:
+                dst[s] = src[r]
+            else:
+                dst[r] = src[s]
 
 
 def gather(src, perm, out=None):
@@ -234,32 +239,23 @@ def gather(src, perm, out=None):
     return d_out
 
 
-def scatter_rows(src, perm, nown, out):
-    """out[perm[s]] = src[s] for perm[s] < nown: sorted rows back to owned order (device)."""
+def _owned_rows(src, perm, nown, out, to_sorted):
     d_src, d_perm = to_device(src), to_device(perm)
     n = d_perm.shape[0]
     if n:
-        _scatter_rows_k[_blocks(n), TPB](d_src, d_perm, nown, out)
+        _owned_rows_k[_blocks(n), TPB](d_src, d_perm, nown, out, to_sorted)
     return out
 
 
-@cuda.jit(**_ker_opts)
-def _gather_owned_k(src, perm, nown, dst):
-    s = cuda.grid(1)
-    if s < perm.shape[0]:
-        r = perm[s]
-        if r < nown:
-            dst[s] = src[r]
+def scatter_rows(src, perm, nown, out):
+    """out[perm[s]] = src[s] for perm[s] < nown: sorted rows back to owned order (device)."""
+    return _owned_rows(src, perm, nown, out, False)
 
 
 def gather_owned(src, perm, nown, out):
     """out[s] = src[perm[s]] for the owned rows (perm[s] < nown) of a sorted array, the inverse
     of scatter_rows; the ghost rows are left for a halo refresh."""
-    d_src, d_perm = to_device(src), to_device(perm)
-    n = d_perm.shape[0]
-    if n:
-        _gather_owned_k[_blocks(n), TPB](d_src, d_perm, nown, out)
-    return out
+    return _owned_rows(src, perm, nown, out, True)
 
 
 # -- cell lists ------------------------------------------------------------------------------
