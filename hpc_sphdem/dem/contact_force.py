@@ -1,6 +1,7 @@
 """The force of one DEM contact, written once for both backends.
 
-:func:`contact_force` is a plain Python function over scalars and the grain arrays; it calls the
+:func:`contact_force` (and :func:`plane_height`, where the plane loops start) is a plain Python
+function over scalars and the grain arrays; it calls the
 contact law of :mod:`.law` by bare name. :mod:`.contacts` compiles it with ``njit`` against the
 CPU builds of :mod:`.cpu`; :mod:`.cuda` compiles the same code object with
 ``cuda.jit(device=True)`` against the device builds (:func:`rebind`), so the contact geometry,
@@ -62,6 +63,17 @@ def contact_force(I, J, p_idx, delta, nx, ny, cx, cy, sx, pos, vel, omega, mass,
     fx = f_n * nx + f_t * tx
     fy = f_n * ny + f_t * ty
     return fx, fy, rIx, rIy, rJx, rJy, fs_new * tx, fs_new * ty
+
+
+def plane_height(planes, p, pos, I):
+    """Plane p (``planes[p] = [px, py, nx, ny, vx, vy]``) seen from grain I: (px, py, nx, ny,
+    height), its point and unit normal and the height of I's centroid above it along the normal
+    (I cannot touch it where the height is at least its bound radius)."""
+    px = planes[p, 0]
+    py = planes[p, 1]
+    nx = planes[p, 2]
+    ny = planes[p, 3]
+    return px, py, nx, ny, (pos[I, 0] - px) * nx + (pos[I, 1] - py) * ny
 
 
 def rebind(fn, **law):

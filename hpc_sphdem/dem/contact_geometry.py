@@ -396,6 +396,10 @@ ORDER = ("is_convex_smooth", "support_point", "outline_point", "outline_paramete
          "pair_geometry", "wall_geometry")
 
 
+#: what the contact loops of both backends call
+LOOP_CALLS = ("pair_geometry", "wall_geometry", "needs_discs", "seed_reach", "wall_needs_discs")
+
+
 def build(compile_fn):
     """Every function of :data:`ORDER` compiled by ``compile_fn`` (``njit`` or a device jit),
     each calling the builds of the others: {name: build}."""
@@ -403,6 +407,12 @@ def build(compile_fn):
     for name in ORDER:
         built[name] = compile_fn(rebind(globals()[name], **built))
     return built
+
+
+def loop_calls(compile_fn):
+    """The builds of :data:`LOOP_CALLS` by ``compile_fn``, in that order."""
+    built = build(compile_fn)
+    return tuple(built[name] for name in LOOP_CALLS)
 
 
 def outline_of(shape, offset=(0.0, 0.0)):

@@ -71,17 +71,13 @@ import numpy as np
 
 from . import contact_geometry as cg
 from . import cpu
-from .contact_force import contact_force
+from .contact_force import contact_force, plane_height
 from .law import DEFAULT_FRICTION_SPEED
 
 _jit = numba.njit(cache=True)
 _contact_force = _jit(contact_force)
-_geom = cg.build(_jit)
-_pair_geometry = _geom["pair_geometry"]
-_wall_geometry = _geom["wall_geometry"]
-_needs_discs = _geom["needs_discs"]
-_seed_reach = _geom["seed_reach"]
-_wall_needs_discs = _geom["wall_needs_discs"]
+_plane_height = _jit(plane_height)
+_pair_geometry, _wall_geometry, _needs_discs, _seed_reach, _wall_needs_discs = cg.loop_calls(_jit)
 
 
 @_jit
@@ -244,11 +240,8 @@ def dem_forces_nb(pos, angle, vel, omega, mass, radius_eq, bound_radius, mobile,
         if mobile[I] == 0:
             continue
         for p in range(n_planes):
-            px = planes[p, 0]
-            py = planes[p, 1]
-            nx = planes[p, 2]
-            ny = planes[p, 3]
-            if (pos[I, 0] - px) * nx + (pos[I, 1] - py) * ny >= bound_radius[I]:
+            px, py, nx, ny, height = _plane_height(planes, p, pos, I)
+            if height >= bound_radius[I]:
                 continue
             kind = shape_kind[I]
             best = 0.0

@@ -51,12 +51,8 @@ def dims(n):
 # the law and the one-contact force of the CPU path, compiled for the device
 contact_force = _device(_cf.rebind(_cf.contact_force,
                                    **{k: _device(getattr(law, k)) for k in _cf.LAW}))
-_geom = _cg.build(_device)
-pair_geometry = _geom["pair_geometry"]
-wall_geometry = _geom["wall_geometry"]
-needs_discs = _geom["needs_discs"]
-seed_reach = _geom["seed_reach"]
-wall_needs_discs = _geom["wall_needs_discs"]
+plane_height = _device(_cf.plane_height)
+pair_geometry, wall_geometry, needs_discs, seed_reach, wall_needs_discs = _cg.loop_calls(_device)
 
 
 class History:
@@ -266,11 +262,8 @@ def contacts_k(pos, angle, vel, omega, mass, radius_eq, bound_radius, mobile, sp
         c = math.cos(angle[I])
         s = math.sin(angle[I])
         for p in range(n_planes):
-            px = planes[p, 0]
-            py = planes[p, 1]
-            nx = planes[p, 2]
-            ny = planes[p, 3]
-            if (pos[I, 0] - px) * nx + (pos[I, 1] - py) * ny >= bound_radius[I]:
+            px, py, nx, ny, height = plane_height(planes, p, pos, I)
+            if height >= bound_radius[I]:
                 continue
             best = 0.0
             bx = 0.0
