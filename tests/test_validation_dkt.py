@@ -33,9 +33,10 @@ def test_released_disks_accelerate_as_buoyancy_and_added_mass_say(mode):
     # the channel walls (W = 8 D) raise the added mass by a few per cent, the boundary layer
     # (sqrt(nu t) = D/35) adds a little drag: both lower a
     assert np.all(np.abs(a - expect) < 0.1 * expect), a
-    # the trailing disk sits D/250 off the lattice: in the compressed hydrostatic fluid that kicks
-    # it sideways at 1.7 % of its fall speed by t = 5 ms (0.02 % with the reduced gravity)
-    assert np.all(np.abs(g.vel[:, 0]) < 0.03 * np.abs(g.vel[:, 1]))
+    # the trailing disk sits D/250 off the centre line, carried there with its fluid: by t = 5 ms
+    # its sideways speed is 1e-8 (reduced) / 1e-5 (hydrostatic) of its fall speed. Moved off the
+    # lattice alone, as before, the lattice kicked it sideways at 2e-4 / 1.7e-2.
+    assert np.all(np.abs(g.vel[:, 0]) < 2e-4 * np.abs(g.vel[:, 1])), g.vel
 
 
 def test_event_definitions_on_a_synthetic_history():
@@ -75,3 +76,53 @@ def test_ci_variant(name, tmp_path):
     assert (tmp_path / f"{name}.png").stat().st_size > 10_000
     del runs
     assert not math.isnan(rows[0].wall_s)
+
+
+def test_trailing_disk_is_carried_off_the_centre_line_with_its_fluid():
+    """The D/250 offset moves the trailing disk and the fluid within a kernel reach of it
+    rigidly (its surroundings stay the lattice, mirror-symmetric about the disk's own axis), the
+    fluid farther out along a divergence-free taper (every lattice cell keeps its area to second
+    order in the offset), and leaves the fluid around the leading disk on the lattice."""
+    from hpc_sphdem.particles import FLUID
+    from hpc_sphdem.scenes import SCENES
+    from hpc_sphdem.scenes.settling import carry_with_fluid
+
+    cfg = resolve_scene(apply_overrides({"scene": "dkt"}, ["resolution.n=20"]))
+    sc = SCENES["dkt"].build(cfg)
+    dp, D, xc = sc.dp, sc.info["D"], cfg["params"]["x_centre"]
+    lead, trail = sc.grains.pos[0], sc.grains.pos[1]
+    assert trail[0] - lead[0] == pytest.approx(D / 250.0, rel=1e-9, abs=1e-15)
+    fluid = next(b for b in sc.particles if np.all(b["kind"] == FLUID))
+    x, y = fluid["x"], fluid["y"]
+
+    def mirror_gap(centre, radius):
+        near = np.hypot(x - centre[0], y - centre[1]) < radius
+        xm, ym = 2.0 * centre[0] - x[near], y[near]
+        return np.max(np.min(np.hypot(xm[:, None] - x[near][None, :], ym[:, None] - y[near][None, :]), axis=1))
+
+    reach = 2.0 * cfg["sph"]["h_factor"] * dp
+    assert mirror_gap(trail, sc.info["R"] + reach) < 1e-9 * dp
+    assert mirror_gap(lead, sc.info["R"] + reach) < 1e-9 * dp
+    assert lead[0] == pytest.approx(xc, abs=1e-12)
+
+    # the taper as the solver sees it: the kernel sum (number density) of a moved lattice keeps
+    # its value to second order in shift / (r_out - r_in) (6e-4 here); a sideways move of the
+    # same fluid that is not divergence-free changes it at first order
+    from hpc_sphdem.sph.formulas import wendland_w
+    h = cfg["sph"]["h_factor"]
+    shift, r_in, r_out = 0.08, 14.4, 25.6          # in dp: the D/20 scene's offset and taper
+    X, Y = np.meshgrid(np.arange(-40.0, 41.0), np.arange(-40.0, 41.0))
+    X, Y = X.ravel(), Y.ravel()
+    parts = [{"x": X.copy(), "y": Y.copy()}, {"x": np.zeros(0), "body": np.zeros(0, int)}]
+    carry_with_fluid(parts, 1, (0.0, 0.0), shift, r_in, r_out)
+    ux_plain = shift * np.clip((r_out - np.hypot(X, Y)) / (r_out - r_in), 0.0, 1.0)
+
+    def number_density_change(xs, ys):
+        ring = np.flatnonzero((np.hypot(X, Y) > r_in - 4.0) & (np.hypot(X, Y) < r_out + 4.0))
+        nd = np.array([sum(wendland_w(float(r), h) for r in np.hypot(xs - xs[i], ys - ys[i]) if r < 2 * h)
+                       for i in ring])
+        return np.max(np.abs(nd / sum(wendland_w(float(r), h) for r in np.hypot(X, Y) if r < 2 * h) - 1))
+
+    carried = number_density_change(parts[0]["x"], parts[0]["y"])
+    assert carried < 1e-3, carried
+    assert number_density_change(X + ux_plain, Y) > 5 * carried

@@ -117,13 +117,19 @@ class dkt:
         gs, parts, walls, box, bf, hyd, vmax = settling_box(cfg, W, H, dp, [shape, shape], centres,
                                                             [0.0, 0.0], prm["g"], prm["v_expected"],
                                                             H - R)
-        # the offset (D/250 = D/dp/250 of a spacing) is far below dp: on the lattice both disks
-        # would get the same particles and the same centroid, and only round-off would break the
-        # symmetry (the pair then fell kissed to the floor at D/6). Shift the trailing disk's
-        # particles and centroid off the lattice by the offset instead.
+        # The offset (D/250, a small fraction of dp) cannot move the trailing disk's particles off
+        # the lattice alone: a disk whose particles sit a fraction of a spacing off the columns
+        # of the fluid around it takes a torque from the lattice itself as it falls (an isolated
+        # disk 0.08 dp off its lattice spins at 0.4 rad/s after 0.03 s, one on it not at all, and
+        # the reference's disks turn at < 0.2 rad/s before they kiss). So the trailing disk is
+        # carried by the offset together with the fluid around it (carry_with_fluid).
         shift = gs.pos[0, 0] + prm["offset_over_D"] * D - gs.pos[1, 0]
-        grains_block = parts[1]
-        grains_block["x"] = np.where(grains_block["body"] == 1, grains_block["x"] + shift, grains_block["x"])
+        h = cfg["sph"]["h_factor"] * dp
+        centre = (float(gs.pos[1, 0]), float(gs.pos[1, 1]))
+        reach = 2.0 * h + dp
+        r_in = R + reach
+        r_out = min(prm["y_trail"] - prm["y_lead"] - R, centre[0], W - centre[0], H - centre[1]) - reach
+        carry_with_fluid(parts, 1, centre, shift, r_in, max(r_out, r_in + 4.0 * dp))
         gs.pos[1, 0] += shift
         if getattr(gs, "shape_centre", None) is not None:  # the penetration guard's outline
             gs.shape_centre[1, 0] -= shift
@@ -194,6 +200,27 @@ class ellipse_settling:
                          "x0": centre[0], "y0": y0, "theta0_deg": prm["theta0_deg"]})
         sc.diagnostics = SettlingDiagnostics(prm["stop_above_bottom_over_L"] * L)
         return sc
+
+
+def carry_with_fluid(parts, body, centre, shift, r_in, r_out):
+    """Move grain ``body`` sideways by ``shift`` together with the fluid around it.
+
+    Within r_in of ``centre`` the fluid moves with the grain; between r_in and r_out the move
+    tapers off along the divergence-free field u = shift (d psi/dy, -d psi/dx) of the stream
+    function psi = (y - y_c) phi(r) (phi a quintic step from 1 to 0), so the fluid's particle
+    density is unchanged to first order in shift / (r_out - r_in); beyond r_out nothing moves.
+    """
+    fluid, grains = parts[0], parts[1]
+    x, y = fluid["x"] - centre[0], fluid["y"] - centre[1]
+    r = np.hypot(x, y)
+    width = max(r_out - r_in, 1e-300)
+    s = np.clip((r - r_in) / width, 0.0, 1.0)
+    phi = 1.0 - s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
+    dphi = -30.0 * s * s * (1.0 - s) ** 2 / width
+    inv_r = np.where(r > 0.0, 1.0 / np.maximum(r, 1e-300), 0.0)
+    fluid["x"] = fluid["x"] + shift * (phi + dphi * y * y * inv_r)
+    fluid["y"] = fluid["y"] - shift * dphi * y * x * inv_r
+    grains["x"] = np.where(grains["body"] == body, grains["x"] + shift, grains["x"])
 
 
 def _inside(key, value, lo, hi, what):
