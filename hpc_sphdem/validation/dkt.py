@@ -127,31 +127,49 @@ def evaluate(runs, full):
     ev = measured(run)
     ref, note = reference_events()
     info = run.info
-    # full size (D/dp = 40): the issue's 10-15 %; the CI variant (D/dp = 8, under-resolved for a
-    # particle Reynolds number ~ 450) gives kiss +5.6 %, tumble +8.9 %, peaks 0.0 / +1.2 % with
-    # the outline contacts (2026-12-20; +6.6 % tumble with the clump-disc normal): 15 % bounds
-    tol_t, tol_v = (0.10, 0.15) if full else (0.15, 0.15)
-    res = f"D/dp = {float(info['D_over_dp']):.3g}"
-    # a swap forced by the floor (the pair landing side by side) is no tumbling: the lower disk
-    # must still be more than a diameter above the floor when the order swaps
     D = float(info["D"])
-    order = all(np.isfinite([ev["t_draft"], ev["t_kiss"], ev["t_tumble"]])) and \
-        ev["t_draft"] < ev["t_kiss"] < ev["t_tumble"] and ev["height_at_tumble"] > 1.5 * D
-    rows = [Row(SCENE, "default", "draft < kiss < tumble", 1, float(order), 0, kind="bool",
-                note=f"t_draft={ev['t_draft']:.4g} t_kiss={ev['t_kiss']:.4g} "
-                     f"t_tumble={ev['t_tumble']:.4g} s, lower centre {ev['height_at_tumble'] / D:.3g} D "
-                     f"above the floor then"),
-            Row(SCENE, "default", "t_kiss [s]", ref["t_kiss"], ev["t_kiss"], tol_t,
-                note=f"distance <= {KISS_FACTOR} D; {res}; ref: {note}"),
-            Row(SCENE, "default", "t_tumble [s]", ref["t_tumble"], ev["t_tumble"], tol_t,
-                note=f"vertical order swaps; {res}"),
-            Row(SCENE, "default", "peak fall speed leading [cm/s]", ref["v_peak_lead"],
-                ev["v_peak_lead"], tol_v, note=f"t <= {T_WINDOW} s; {res}"),
-            Row(SCENE, "default", "peak fall speed trailing [cm/s]", ref["v_peak_trail"],
-                ev["v_peak_trail"], tol_v, note=f"t <= {T_WINDOW} s; {res}")]
+    res = f"D/dp = {float(info['D_over_dp']):.3g}"
+    # A pair started on one vertical line stays on it (mirror symmetry, kept to round-off), so
+    # its drafting and kissing are deterministic and it never tumbles. The CI variant (D/dp = 8)
+    # runs that pair: at D/8 the tumble of an offset pair is set by the discretisation's noise,
+    # not by the offset (the same physics with three seeds of D/250 gave a tumble at +8.9 %, a
+    # run stopped by a fluid particle in the kiss, and no kiss at all), so it is checked at full
+    # size only. Kiss +8.0 %, peaks +0.4 / +2.6 % (2026-12-21): 15 % bounds.
+    symmetric = abs(float(info["x_trail0"]) - float(info["x_lead0"])) < 1e-12 * D
+    tol_t, tol_v = (0.10, 0.15) if full else (0.15, 0.15)
+    if symmetric:
+        order = all(np.isfinite([ev["t_draft"], ev["t_kiss"]])) and ev["t_draft"] < ev["t_kiss"]
+        rows = [Row(SCENE, "default", "draft < kiss", 1, float(order), 0, kind="bool",
+                    note=f"t_draft={ev['t_draft']:.4g} t_kiss={ev['t_kiss']:.4g} s"),
+                Row(SCENE, "default", "largest sideways drift / D", 0.0, lateral_drift(run) / D,
+                    1e-5, kind="abs", note="a pair on one vertical line stays on it")]
+    else:
+        # a swap forced by the floor (the pair landing side by side) is no tumbling: the lower
+        # disk must still be more than a diameter above the floor when the order swaps
+        order = all(np.isfinite([ev["t_draft"], ev["t_kiss"], ev["t_tumble"]])) and \
+            ev["t_draft"] < ev["t_kiss"] < ev["t_tumble"] and ev["height_at_tumble"] > 1.5 * D
+        rows = [Row(SCENE, "default", "draft < kiss < tumble", 1, float(order), 0, kind="bool",
+                    note=f"t_draft={ev['t_draft']:.4g} t_kiss={ev['t_kiss']:.4g} "
+                         f"t_tumble={ev['t_tumble']:.4g} s, lower centre "
+                         f"{ev['height_at_tumble'] / D:.3g} D above the floor then")]
+    rows.append(Row(SCENE, "default", "t_kiss [s]", ref["t_kiss"], ev["t_kiss"], tol_t,
+                    note=f"distance <= {KISS_FACTOR} D; {res}; ref: {note}"))
+    if not symmetric:
+        rows.append(Row(SCENE, "default", "t_tumble [s]", ref["t_tumble"], ev["t_tumble"], tol_t,
+                        note=f"vertical order swaps; {res}"))
+    rows += [Row(SCENE, "default", "peak fall speed leading [cm/s]", ref["v_peak_lead"],
+                 ev["v_peak_lead"], tol_v, note=f"t <= {T_WINDOW} s; {res}"),
+             Row(SCENE, "default", "peak fall speed trailing [cm/s]", ref["v_peak_trail"],
+                 ev["v_peak_trail"], tol_v, note=f"t <= {T_WINDOW} s; {res}")]
     # the CI variant saves a third of its steps with c0 = 10 x the disks' speed (not the fluid's)
     rows.append(mach_row(SCENE, run, 0.12 if full else 0.2))
     return rows
+
+
+def lateral_drift(run):
+    """The largest sideways move of either disk from where it started [m]."""
+    ts = run.timeseries()
+    return max(float(np.max(np.abs(ts[k] - ts[k][0]))) for k in ("grain_x", "grain1_x"))
 
 
 def mach_row(scene, run, tolerance):
