@@ -50,7 +50,7 @@ class Report:
     out: Path
     rows: list = field(default_factory=list)
     skipped: list = field(default_factory=list)        # (id, label, state, reason)
-    figures: list = field(default_factory=list)        # (file, title, caption)
+    figures: list = field(default_factory=list)        # (file, title)
     figures_skipped: list = field(default_factory=list)  # (name, reason)
     files: list = field(default_factory=list)
     claims: list = field(default_factory=list)         # claims.ClaimResult, the paper's order
