@@ -203,7 +203,8 @@ class ellipse_settling:
 
 
 def carry_with_fluid(parts, body, centre, shift, r_in, r_out):
-    """Move grain ``body`` sideways by ``shift`` together with the fluid around it.
+    """Move grain ``body`` sideways by ``shift`` together with the fluid around it (``parts`` as
+    ``with_grains`` returns them: the fluid block, then the grains' block).
 
     Within r_in of ``centre`` the fluid moves with the grain; between r_in and r_out the move
     tapers off along the divergence-free field u = shift (d psi/dy, -d psi/dx) of the stream
