@@ -33,7 +33,7 @@ from numba import cuda
 from hpc_sphdem.config.schema import ConfigError
 from hpc_sphdem.kernels import cuda as kc
 from hpc_sphdem.kernels import cuda_resident as kr
-from hpc_sphdem.particles import FIELDS, FLUID, GRAIN, WALL, ParticleSet
+from hpc_sphdem.particles import FIELDS, GRAIN, WALL, ParticleSet
 from hpc_sphdem.grains import no_stresslet_unless_due
 from hpc_sphdem.solver import Rates, Solver
 
@@ -77,6 +77,7 @@ class DeviceSolver(Solver):
         self._dummy = self.xfer.up(np.zeros(1), "setup")
         self._dummy2 = self.xfer.up(np.zeros((1, 2)), "setup")
         self._no_rows = cuda.device_array(0, np.int8)
+        self._grain_outline_d = None
         if self.grains is not None:
             # rigid bodies, contacts and their history on the device from here on
             from hpc_sphdem.device_grains import DeviceGrainSet
@@ -412,6 +413,22 @@ class DeviceSolver(Solver):
                                                      S["mass"], self.d_wall_planes,
                                                      float(self.scene.dp), float(ph.c0 * ph.c0),
                                                      outs[0], outs[1], wf)
+        self.grain_backstop_d = None
+        g = self.grains
+        outlined = getattr(g, "outline_r", None) is not None
+        if ph.grain_backstop and self.has_fluid and nt and outlined:
+            # the grains' fluid backstop (kernels/host.py: grain_backstop), its reaction by grain
+            if self._grain_outline_d is None:
+                self._grain_outline_d = [self.xfer.up(np.ascontiguousarray(v, float), "setup")
+                                         for v in (g.shape_centre, g.bound_radius, g.outline_r)]
+            gpos, gang = self._grain_state(g, "pos", "angle")
+            self.grain_backstop_d = cuda.device_array((g.n, 7), np.float64)
+            kc._fill_k[_blocks(7 * g.n), TPB](self.grain_backstop_d.reshape(7 * g.n), 0.0)
+            kr.grain_backstop_k[_blocks(nt), TPB](S["kind"], S["own"], S["x"], S["y"], S["mass"],
+                                                  gpos, gang, *self._grain_outline_d,
+                                                  float(g.period_x), float(self.scene.dp),
+                                                  float(ph.c0 * ph.c0), outs[0], outs[1],
+                                                  self.grain_backstop_d)
         self.solid_moment_d = None
         if self.flags & kc._cpu.GRAIN_STRESSLET and self.stresslet_due and nt:
             # the stresslet's midpoint moments (Solver.grain_pair_moments), owned order
@@ -470,7 +487,10 @@ class DeviceSolver(Solver):
         if getattr(self, "solid_torque_d", None) is not None:
             # the spin form's torques on the grain rows' spins belong to the grain (Solver)
             kr.grain_torque_sums_k[_blocks(g.n), TPB](self.solid_torque_d, rows, gstart, out)
-        return no_stresslet_unless_due(self, self.xfer.down(out, "reduction"))
+        out = self.xfer.down(out, "reduction")
+        if getattr(self, "grain_backstop_d", None) is not None:
+            out += self.xfer.down(self.grain_backstop_d, "reduction")
+        return no_stresslet_unless_due(self, out)
 
     def place_grain_particles(self, g):
         if not self.n:

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from hpc_sphdem.geometry.shapes import radial_outline
 from hpc_sphdem.particles import GRAIN
 # dem.substeps: auto never cuts a fluid step into more DEM steps than this; beyond it the fluid
 # step itself is shortened (contacts that stiff are better served by a smaller dt)
@@ -100,6 +101,9 @@ class GrainSet:
         has crossed the no-slip boundary. Not dp/2: the lattice staircase of a coarse grain's
         particles lets legitimate fluid particles sit a fraction of dp inside the true outline."""
         self.shape_centre = np.asarray(shape_centre, float).reshape(self.n, 2)
+        # the outline along rays from the shape's centre: the fluid backstop's depth (kernels/
+        # rows.py: grain_backstop_row)
+        self.outline_r = np.array([radial_outline(sh) for sh in shapes]).reshape(self.n, -1)
         self.inner_shapes = []
         for sh in shapes:
             f = 1.0 - dp / max(sh.inscribed_radius(), 2.0 * dp)
@@ -232,6 +236,9 @@ class GrainSet:
             # each fluid-grain pair force at the pair's midpoint (kernels.cpu.grain_pair_moments)
             for c in range(4):
                 buf[:, 3 + c] += np.bincount(b, weights=mom[g, c], minlength=self.n)
+        backstop = getattr(solver, "grain_backstop_sums", None)
+        if backstop is not None:  # the fluid backstop's reaction (kernels/host.py)
+            buf += backstop
         return no_stresslet_unless_due(solver, buf)
 
     def contacts(self, dt_hist, commit):

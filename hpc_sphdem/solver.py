@@ -80,6 +80,7 @@ class Physics:
         self.shifting = sph["shifting"]
         self.shifting_A = sph["shifting_A"]
         self.wall_backstop = sph["wall_backstop"]
+        self.grain_backstop = bool(sph["grain_backstop"]) and self.grains
         self.free_surface = bool(getattr(scene, "free_surface", False))
         # grain stresslets at the pair midpoint: the scene's diagnostics read them (Eq. 22)
         self.stresslet = bool(getattr(scene, "stresslet", False))
@@ -332,6 +333,13 @@ class Solver:
         if self.n_walls and self.has_fluid and ph.wall_backstop:
             host.wall_backstop(S["kind"], S["own"], S["x"], S["y"], S["mass"], self.wall_planes,
                                self.scene.dp, ph.c0 * ph.c0, ax, ay, backstop)
+        self.grain_backstop_sums = None
+        g = self.grains
+        if ph.grain_backstop and self.has_fluid and getattr(g, "outline_r", None) is not None:
+            self.grain_backstop_sums = np.zeros((g.n, 7))
+            host.grain_backstop(S["kind"], S["own"], S["x"], S["y"], S["mass"], g.pos, g.angle,
+                                g.shape_centre, g.bound_radius, g.outline_r, float(g.period_x),
+                                self.scene.dp, ph.c0 * ph.c0, ax, ay, self.grain_backstop_sums)
         # back to owned order: sorted row s holds combined row perm[s]
         r = Rates()
         r.ax = np.empty(n)

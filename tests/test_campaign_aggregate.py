@@ -68,10 +68,13 @@ def test_rows_skips_tables_and_figures(expanded, capsys):
         assert sorted(x.decode() for x in f["skipped/id"][...]) == sorted(r["id"] for r in recs[-2:])
     grouped = list(csv.DictReader(open(res / "summary_by_case.csv")))
     assert [int(g["n_repeats"]) for g in grouped] == [2] * 5      # 2 seeds each
-    for fname, _, _ in FIGURES:
+    # every figure but the convergence one: this campaign varies neither resolution nor cell
+    for fname, _, _ in FIGURES[1:]:
         assert (res / fname).exists(), fname
+    assert FIGURES[0][0] == "fig14_convergence.png" and not (res / FIGURES[0][0]).exists()
+    assert "figure fig14_convergence.png not written" in out
     html = (res / "index.html").read_text()
-    assert "Skipped (2 unfinished)" in html and html.count("<img ") == len(FIGURES)
+    assert "Skipped (2 unfinished)" in html and html.count("<img ") == len(FIGURES) - 1
     # a second aggregate gives the same table: no duplicated rows
     before = (res / "summary.csv").read_text()
     assert campaign_cli("aggregate-results", p, "--jobs-root", root, "-q") == 0
@@ -114,3 +117,31 @@ def test_nothing_finished(expanded, capsys):
     out = capsys.readouterr().out
     assert "0 finished job(s)" in out and "skipped 12 unfinished" in out
     assert (root / "agg" / "results" / "index.html").exists()
+
+
+def test_convergence_figure_and_cost_columns(tmp_path, capsys):
+    """Fig. 14 from jobs that differ only in resolution or cell; the table carries each run's
+    wall seconds and steps (from its status.json) beside its mu_r."""
+    doc = {"campaign": "conv", "base": {"scene": "couette_suspension", "time": {"max_steps": 10},
+                                        "params": {"phi": 0.47, "Re_p": 0.15}},
+           "blocks": [{"name": "resolution", "set": {"params.L_over_R": 24, "params.H_over_R": 12},
+                       "axes": {"resolution.n": [6, 8]}},
+                      {"name": "cell", "set": {"resolution.n": 6},
+                       "cases": [{"params.L_over_R": 36, "params.H_over_R": 18}]}]}
+    p = tmp_path / "conv.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    root = tmp_path / "jobs"
+    assert campaign_cli("campaign", "expand", p, "--jobs-root", root) == 0
+    recs = J.load_index(root, "conv")["jobs"]
+    for rec in recs:
+        _run_fake(root / "conv" / rec["id"])
+    capsys.readouterr()
+    assert campaign_cli("aggregate-results", p, "--jobs-root", root) == 0
+    res = root / "conv" / "results"
+    assert (res / "fig14_convergence.png").exists()
+    rows = list(csv.DictReader(open(res / "summary.csv")))
+    assert sorted(float(r["D_over_dp"]) for r in rows) == [6, 6, 8]
+    assert sorted(float(r["L_over_R"]) for r in rows) == [24, 24, 36]
+    for r in rows:
+        st = json.load(open(root / "conv" / r["id"] / "status.json"))
+        assert int(r["steps"]) == st["step"]

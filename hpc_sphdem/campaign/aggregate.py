@@ -10,6 +10,7 @@ many attempts it took; jobs that are not done are listed as skipped with their s
 from __future__ import annotations
 
 import csv
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -127,8 +128,19 @@ def read_run(path: Path, rec: dict) -> Record:
     if derived.get("Ba") is not None:
         row["Ba_campaign"] = derived["Ba"]
     row["repeat"] = rec.get("repeat")
+    row.update(run_cost(path.parent / "status.json"))
     return Record(row=row, profiles=profiles, pair=pair,
                   series={k: v for k, v in series.items() if k in ("t", "mu_r_wall", "mu_r_bulk")})
+
+
+def run_cost(status_path: Path) -> dict:
+    """The run's wall seconds and steps from its status.json (the last attempt's own count:
+    a resumed run's earlier attempts are not added); None where the file does not say."""
+    try:
+        st = json.loads(Path(status_path).read_text())
+    except (OSError, ValueError):
+        st = {}
+    return {"wall_s": st.get("wall_s"), "steps": st.get("step")}
 
 
 def cell_geometry(f) -> dict:

@@ -117,6 +117,47 @@ def _finish(fig, ax, xlabel, ylabel, title, legend_size=7):
 
 
 # --------------------------------------------------------------------------------------- figures
+def _same_case(r):
+    return (_v(r, "phi_nominal"), _v(r, "Re_p"), _v(r, "density_ratio"), shape_of(r))
+
+
+def _r3(x):
+    return round(float(x), 3)
+
+
+def fig14(recs, path):
+    """Wall and bulk mu_r against the resolution (at the cell with the most resolutions) and
+    against the cell (L = 2H, at the resolution with the most cells), for one case."""
+    rs = _need(recs, "D_over_dp", "L_over_R", "mu_r_wall_mean")
+    by_res = _select(rs, lambda r: _r3(_v(r, "D_over_dp")),
+                     lambda r: (_same_case(r), _r3(_v(r, "L_over_R"))))
+    by_cell = _select(rs, lambda r: _r3(_v(r, "L_over_R")),
+                      lambda r: (_same_case(r), _r3(_v(r, "D_over_dp"))))
+    n_res = len({_r3(_v(r, "D_over_dp")) for r in by_res})
+    n_cell = len({_r3(_v(r, "L_over_R")) for r in by_cell})
+    if max(n_res, n_cell) < 2:
+        raise Skip("no two finished jobs of one case differ only in resolution or cell")
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
+    for ax, group, key, xlabel, fixed in (
+            (axes[0], by_res, "D_over_dp", "grain diameter / particle spacing D/dp",
+             f"L = {_v(by_res[0], 'L_over_R'):.3g} R"),
+            (axes[1], by_cell, "L_over_R", "cell length L/R (L = 2H)",
+             f"D/dp = {_v(by_cell[0], 'D_over_dp'):.3g}")):
+        x = [_v(r, key) for r in group]
+        for q, label in (("mu_r_wall", "wall"), ("mu_r_bulk", "bulk")):
+            if all(r.row.get(f"{q}_mean") is not None for r in group):
+                _errbar(ax, x, group, q, label)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("relative viscosity μr")
+        ax.set_title(fixed if len(set(x)) > 1 else f"{fixed}: one value only", fontsize=9)
+        ax.legend(fontsize=7)
+    phi, re_p, rho, shape = _same_case(by_res[0])
+    fig.suptitle(f"Convergence (cf. Fig. 14): φ={100 * phi:.0f}%, Re_p={re_p:g}, ρs/ρf={rho:g}, "
+                 f"{shape}", fontsize=10)
+    fig.text(0.01, 0.005, BARS, fontsize=5.5)
+    return _save(fig, path)
+
+
 def fig15(recs, path):
     rs = _need([r for r in recs if is_disk(r)] or recs, "gamma_dot", "mu_r_wall_mean")
     fig, ax = plt.subplots(figsize=(5.5, 4))
@@ -373,6 +414,7 @@ def fig28(recs, path):
 
 
 FIGURES = (
+    ("fig14_convergence.png", "Fig. 14: μr against resolution and cell size", fig14),
     ("fig15_flow_curves.png", "Fig. 15: flow curves μr vs γ̇", fig15),
     ("fig16_mu_vs_phi.png", "Fig. 16: μr vs φ", fig16),
     ("fig17_wall_vs_bulk.png", "Fig. 17: μr from wall and bulk stress", fig17),

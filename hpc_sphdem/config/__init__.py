@@ -60,6 +60,10 @@ COMMON = {
         "wall_backstop": B(True, doc="push back a fluid particle closer than dp/4 to a plane wall "
                                      "(sph/formulas.py: wall_backstop): a wall in tension otherwise "
                                      "lets fluid creep through its lattice"),
+        "grain_backstop": B(True, doc="push a fluid particle deeper than dp/4 inside a grain's "
+                                      "outline back out (sph/formulas.py: grain_backstop), the "
+                                      "grain taking the reaction: a grain in tension otherwise "
+                                      "draws fluid into the hollows of its lattice"),
     }),
     "time": Section({
         "t_end": F(None, 0.0, lo_open=True, nullable=True, doc="end time [s]; null: scene default"),

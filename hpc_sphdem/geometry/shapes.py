@@ -61,6 +61,23 @@ _TWO_PI = 2.0 * math.pi
 # --------------------------------------------------------------------------
 # polygon helpers (plain numpy, used by every shape)
 # --------------------------------------------------------------------------
+def radial_outline(shape: "Shape", n_angles: int = 256, iterations: int = 60) -> np.ndarray:
+    """The outline's distance from the shape's origin along n_angles rays at angles
+    -pi + 2 pi k / n_angles: the outermost crossing found by bisection on ``contains`` between
+    the origin and the bounding radius (exact for star-shaped outlines, which every shape here
+    is about its centre: disks, ellipses, sunflowers, convex polygons)."""
+    th = -np.pi + 2.0 * np.pi * np.arange(n_angles) / n_angles
+    u = np.stack([np.cos(th), np.sin(th)], 1)
+    lo = np.zeros(n_angles)
+    hi = np.full(n_angles, shape.bounding_radius() * (1.0 + 1e-9))
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        inside = shape.contains(u * mid[:, None])
+        lo = np.where(inside, mid, lo)
+        hi = np.where(inside, hi, mid)
+    return 0.5 * (lo + hi)
+
+
 def polygon_area(v: np.ndarray) -> float:
     """Signed shoelace area of a closed polygon ``v`` (n,2); > 0 when CCW."""
     v = np.asarray(v, dtype=float)

@@ -30,6 +30,8 @@ _sorted_row = _device(rows.sorted_row)
 _half_step_row = _device(rows.half_step_row)
 _full_step_row = _device(rows.full_step_row)
 _wall_backstop = _device(fm.wall_backstop)
+_grain_backstop_row = _device(rows.rebind(rows.grain_backstop_row,
+                                          grain_backstop=_device(fm.grain_backstop)))
 
 
 class Transfers:
@@ -256,6 +258,30 @@ def wall_backstop_k(kind, own, x, y, mass, planes, dp, c0sq, ax, ay, reaction):
             ay[s] += acc * ny
             cuda.atomic.add(reaction, (w, 0), -mass[s] * acc * nx)
             cuda.atomic.add(reaction, (w, 1), -mass[s] * acc * ny)
+
+
+@cuda.jit(**_ker_opts)
+def grain_backstop_k(kind, own, x, y, mass, gpos, gangle, gcentre, bound_r, outline_r, period_x,
+                     dp, c0sq, ax, ay, sums):
+    """kernels/host.py: grain_backstop, one thread a row; the reaction by atomic adds."""
+    s = cuda.grid(1)
+    if s >= kind.shape[0] or kind[s] != FLUID or own[s] == 0:
+        return
+    for b in range(gpos.shape[0]):
+        acc, ex, ey, rx, ry = _grain_backstop_row(x[s], y[s], b, gpos, gangle, gcentre, bound_r,
+                                                  outline_r, period_x, dp, c0sq)
+        if acc > 0.0:
+            ax[s] += acc * ex
+            ay[s] += acc * ey
+            fx = -mass[s] * acc * ex
+            fy = -mass[s] * acc * ey
+            cuda.atomic.add(sums, (b, 0), fx)
+            cuda.atomic.add(sums, (b, 1), fy)
+            cuda.atomic.add(sums, (b, 2), rx * fy - ry * fx)
+            cuda.atomic.add(sums, (b, 3), rx * fx)
+            cuda.atomic.add(sums, (b, 4), rx * fy)
+            cuda.atomic.add(sums, (b, 5), ry * fx)
+            cuda.atomic.add(sums, (b, 6), ry * fy)
 
 
 @cuda.jit(**_ker_opts)

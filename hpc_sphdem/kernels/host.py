@@ -17,6 +17,8 @@ from hpc_sphdem.sph import formulas as fm
 
 tait_pressure = njit(cache=True, inline="always")(fm.tait_pressure)
 wall_backstop_accel = njit(cache=True, inline="always")(fm.wall_backstop)
+_grain_backstop_row = njit(cache=True, inline="always")(rows.rebind(
+    rows.grain_backstop_row, grain_backstop=njit(cache=True, inline="always")(fm.grain_backstop)))
 # rows whose text the device solver's kernels share (kernels/cuda_resident.py)
 _sorted_row = njit(cache=True, inline="always")(rows.sorted_row)
 _half_step_row = njit(cache=True, inline="always")(rows.half_step_row)
@@ -113,6 +115,34 @@ def wall_backstop(kind, own, x, y, mass, planes, dp, c0sq, ax, ay, reaction):
                 ay[s] += acc * ny
                 reaction[w, 0] -= mass[s] * acc * nx
                 reaction[w, 1] -= mass[s] * acc * ny
+
+
+@njit(cache=True)
+def grain_backstop(kind, own, x, y, mass, gpos, gangle, gcentre, bound_r, outline_r, period_x, dp,
+                   c0sq, ax, ay, sums):
+    """Add the grains' backstop (sph/formulas.py: grain_backstop) to the owned fluid rows' ax,
+    ay and its reaction to sums[b] = (Fx, Fy, torque, rx Fx, rx Fy, ry Fx, ry Fy) of grain b
+    (GrainSet.partial_sums' columns: the reaction acts on the grain where the fluid particle
+    is). Serial, every grain against every row by its bounding circle: a few grains a rank
+    here; the paper's cells would want the cell list."""
+    for s in range(kind.shape[0]):
+        if kind[s] != FLUID or own[s] == 0:
+            continue
+        for b in range(gpos.shape[0]):
+            acc, ex, ey, rx, ry = _grain_backstop_row(x[s], y[s], b, gpos, gangle, gcentre,
+                                                      bound_r, outline_r, period_x, dp, c0sq)
+            if acc > 0.0:
+                ax[s] += acc * ex
+                ay[s] += acc * ey
+                fx = -mass[s] * acc * ex
+                fy = -mass[s] * acc * ey
+                sums[b, 0] += fx
+                sums[b, 1] += fy
+                sums[b, 2] += rx * fy - ry * fx
+                sums[b, 3] += rx * fx
+                sums[b, 4] += rx * fy
+                sums[b, 5] += ry * fx
+                sums[b, 6] += ry * fy
 
 
 @njit(cache=True)

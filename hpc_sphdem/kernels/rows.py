@@ -25,7 +25,7 @@ Layout: the kind codes and the params slots below are the one layout of every ba
 """
 import math
 
-from hpc_sphdem.sph.formulas import (ALPHA_2D, no_slip_velocity,  # noqa: F401
+from hpc_sphdem.sph.formulas import (ALPHA_2D, grain_backstop, no_slip_velocity,  # noqa: F401
                                      position_divergence_term, shear_moment_term, sps_stress,
                                      wendland_f, wendland_f_q, wendland_w)
 from hpc_sphdem.particles import FLUID, GRAIN, WALL  # noqa: F401  (the kind codes, once)
@@ -416,6 +416,40 @@ def full_step_row(i, kind, dt, gx, gy, shift_coef, ax, ay, drho, gcx, gcy, x, y,
     elif k == WALL:
         x[i] = x_n[i] + dt * vx_n[i]
         y[i] = y_n[i] + dt * vy_n[i]
+
+
+def grain_backstop_row(px, py, b, gpos, gangle, gcentre, bound_r, outline_r, period_x, dp, c0sq):
+    """The push of grain b on a fluid particle at (px, py) (sph/formulas.py: grain_backstop):
+    (acceleration, its world direction ex, ey, the branch vector rx, ry from the grain's
+    centroid, nearest periodic image). The depth is taken along the ray from the outline's
+    centre, outline_r[b] being the outline's distance from it at NT angles from -pi (see
+    geometry.shapes.radial_outline), and the push along that ray: for a disk the normal, for
+    other shapes outward, which is what a backstop needs."""
+    rx = px - gpos[b, 0]
+    if period_x > 0.0:
+        rx -= period_x * math.floor(rx / period_x + 0.5)
+    ry = py - gpos[b, 1]
+    rb = bound_r[b]
+    if rx * rx + ry * ry > rb * rb:
+        return 0.0, 0.0, 0.0, rx, ry
+    c = math.cos(gangle[b])
+    s = math.sin(gangle[b])
+    bx = c * rx + s * ry - gcentre[b, 0]
+    by = -s * rx + c * ry - gcentre[b, 1]
+    rr = math.sqrt(bx * bx + by * by)
+    if rr < 1e-9 * rb:
+        return 0.0, 0.0, 0.0, rx, ry
+    nt = outline_r.shape[1]
+    u = (math.atan2(by, bx) + math.pi) * (nt / (2.0 * math.pi))
+    k = int(math.floor(u))
+    f = u - k
+    r_out = (1.0 - f) * outline_r[b, k % nt] + f * outline_r[b, (k + 1) % nt]
+    acc = grain_backstop(r_out - rr, dp, c0sq)
+    if acc == 0.0:
+        return 0.0, 0.0, 0.0, rx, ry
+    ux = bx / rr
+    uy = by / rr
+    return acc, c * ux - s * uy, s * ux + c * uy, rx, ry
 
 
 # callees first: each is compiled against the builds of those before it

@@ -61,6 +61,28 @@ def wall_backstop(s, dp, c0sq):
     return c0sq / dp * t * t
 
 
+def grain_backstop(depth, dp, c0sq):
+    """Acceleration [m/s^2], outward, on a fluid particle ``depth`` inside a grain's outline
+    (measured along the ray from the outline's centre; negative outside).
+
+    :func:`wall_backstop` about a plane half a spacing inside the outline: zero above a depth
+    of dp/4, rising as (1 - 4 s / dp)^2 (s = dp/2 - depth) to c0^2 / dp at a depth of dp/2 and
+    held deeper. Why there and not at the outline, as at a wall: a grain's particles fill the
+    lattice points inside its outline, so its surface is a staircase whose notches hold
+    legitimate fluid particles a fraction of a spacing inside the true outline (in the phi 0.47
+    cell at strain 9, 80 of 1375 fluid particles, 7 deeper than 0.4 dp). Why it exists: a grain
+    takes the fluid's pressure (Adami), so a grain in tension attracts fluid, and the hollows
+    of its lattice hold a fluid particle that creeps inward (0.90 to 1.0 dp over 600 steps in
+    the phi 0.47 cell at D/6, with no net force to push it back: docs/validation.md).
+    """
+    s = 0.5 * dp - depth
+    onset = 0.25 * dp
+    if s >= onset:
+        return 0.0
+    t = 1.0 - max(s, 0.0) / onset
+    return c0sq / dp * t * t
+
+
 def wendland_f_q(q, fk):
     """F at q = r/h with the constant fk = -5 alpha_D / h^4 folded in (the hot-loop form)."""
     if q >= 2.0:
