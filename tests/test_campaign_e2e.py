@@ -20,6 +20,8 @@ from hpc_sphdem.campaign.figures import FIGURES
 from test_campaign_support import (PY, ROOT, campaign_cli, ensure_slurm, h5_equal,
                                    real_solver_ready, status_json, wait_for)
 
+CONVERGENCE = FIGURES[0][0]  # fig14_convergence.png
+
 pytestmark = pytest.mark.slow
 DEMO = ROOT / "campaigns" / "demo.yaml"
 
@@ -70,9 +72,11 @@ def test_demo_campaign_through_slurm_then_aggregate(tmp_path, capsys):
     assert len(views) == 7
     assert campaign_cli("aggregate-results", DEMO, "--jobs-root", root) == 0
     out = capsys.readouterr().out
-    assert "7 finished job(s)" in out and "not written" not in out and "skipped" not in out
+    assert "7 finished job(s)" in out and "skipped" not in out
+    # every figure but the convergence one (the demo varies neither resolution nor cell)
+    assert all(CONVERGENCE in line for line in out.splitlines() if "not written" in line)
     res = root / "demo" / "results"
-    for fname, _, _ in FIGURES:
+    for fname, _, _ in FIGURES[1:]:
         assert (res / fname).stat().st_size > 5000, fname
     rows = list(csv.DictReader(open(res / "summary.csv")))
     assert sorted(r["id"] for r in rows) == sorted(v["id"] for v in views)

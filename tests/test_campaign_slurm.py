@@ -17,6 +17,8 @@ from hpc_sphdem.campaign.figures import FIGURES
 from test_campaign_support import (FAKE, PY, campaign_cli, ensure_slurm, h5_equal,
                                    status_json, wait_for, write_profile)
 
+CONVERGENCE = FIGURES[0][0]  # fig14_convergence.png
+
 pytestmark = pytest.mark.slurm
 
 
@@ -79,12 +81,14 @@ def test_campaign_through_slurm_arrays_then_aggregate(tmp_path, slurm, monkeypat
     capsys.readouterr()
     assert campaign_cli("aggregate-results", p, "--jobs-root", root) == 0
     out = capsys.readouterr().out
-    assert "9 finished job(s)" in out and "not written" not in out
+    assert "9 finished job(s)" in out
+    # every figure but the convergence one (this campaign varies neither resolution nor cell)
+    assert all(CONVERGENCE in line for line in out.splitlines() if "not written" in line)
     res = cdir / "results"
-    for fname, _, _ in FIGURES:
+    for fname, _, _ in FIGURES[1:]:
         assert (res / fname).stat().st_size > 5000, fname
     html = (res / "index.html").read_text()
-    assert all(f"src='{f}'" in html for f, _, _ in FIGURES)
+    assert all(f"src='{f}'" in html for f, _, _ in FIGURES[1:])
     rows = (res / "summary.csv").read_text().splitlines()
     assert len(rows) == 10 and len({r.split(",")[0] for r in rows[1:]}) == 9
 

@@ -144,9 +144,9 @@ def fig14(recs, path):
             (axes[1], by_cell, "L_over_R", "cell length L/R (L = 2H)",
              f"D/dp = {_v(by_cell[0], 'D_over_dp'):.3g}")):
         x = [_v(r, key) for r in group]
-        for q, label in (("mu_r_wall", "wall"), ("mu_r_bulk", "bulk")):
+        for q, label, colour in (("mu_r_wall", "wall", "C0"), ("mu_r_bulk", "bulk", "C1")):
             if all(r.row.get(f"{q}_mean") is not None for r in group):
-                _errbar(ax, x, group, q, label)
+                _errbar(ax, x, group, q, label, color=colour)
         ax.set_xlabel(xlabel)
         ax.set_ylabel("relative viscosity μr")
         ax.set_title(fixed if len(set(x)) > 1 else f"{fixed}: one value only", fontsize=9)
