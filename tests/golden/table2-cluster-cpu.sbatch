@@ -19,6 +19,11 @@
 #SBATCH --mail-type=FAIL
 
 set -u
+# a time-limit warning can come before the run starts (Slurm may send it up to a minute early,
+# and a loaded node may still be starting Python): until then it is only remembered
+SIGNALLED=
+trap 'SIGNALLED=USR1' USR1
+trap 'SIGNALLED=TERM' TERM
 module purge
 module load gcc/12.2.0 openmpi/4.1.5 hdf5/1.14.1-mpi python/3.11.5
 source "$HOME/venvs/hpc_sphdem/bin/activate"
@@ -40,22 +45,28 @@ rc=$?
 if [ $rc -eq 99 ]; then echo "job $JOB_ID is already done"; exit 0; fi
 [ $rc -eq 0 ] || exit $rc
 
-srun --ntasks=16 --cpus-per-task=2 --kill-on-bad-exit=1 --cpu-bind=cores hpc-sphdem run "$JOBDIR/scene.yaml" --out "$JOBDIR" --resume &
-child=$!
-SIGNALLED=
-# the run always gets USR1: mpirun forwards it to the ranks and waits for them (exit 75), while
-# on TERM it kills the ranks a second later and exits 1 (OpenMPI 4.1; see hpc_sphdem/launch.py)
-forward() {
-  SIGNALLED=$1
-  echo "$(date '+%F %T') got SIG$1: forwarding to the run (pid $child) as SIGUSR1"
-  kill -s USR1 "$child" 2>/dev/null
-}
-trap 'forward USR1' USR1
-trap 'forward TERM' TERM
-while :; do
-  wait "$child"; rc=$?
-  kill -0 "$child" 2>/dev/null || break   # a trapped signal interrupted wait: keep waiting
-done
+if [ -n "$SIGNALLED" ]; then
+  # nothing ran, nothing is lost: the job stays resumable (75: timeout)
+  echo "$(date '+%F %T') got SIG$SIGNALLED before the run started: not starting it"
+  rc=75
+else
+  srun --ntasks=16 --cpus-per-task=2 --kill-on-bad-exit=1 --cpu-bind=cores hpc-sphdem run "$JOBDIR/scene.yaml" --out "$JOBDIR" --resume &
+  child=$!
+  # the run always gets USR1: mpirun forwards it to the ranks and waits for them (exit 75), while
+  # on TERM it kills the ranks a second later and exits 1 (OpenMPI 4.1; see hpc_sphdem/launch.py)
+  forward() {
+    SIGNALLED=$1
+    echo "$(date '+%F %T') got SIG$1: forwarding to the run (pid $child) as SIGUSR1"
+    kill -s USR1 "$child" 2>/dev/null
+  }
+  trap 'forward USR1' USR1
+  trap 'forward TERM' TERM
+  [ -z "$SIGNALLED" ] || forward "$SIGNALLED"   # it came while the run was being started
+  while :; do
+    wait "$child"; rc=$?
+    kill -0 "$child" 2>/dev/null || break   # a trapped signal interrupted wait: keep waiting
+  done
+fi
 "$PY" -m hpc_sphdem.campaign.task end "$JOBDIR" "$rc" ${SIGNALLED:+--signalled "$SIGNALLED"}
 echo "$(date '+%F %T') job $JOB_ID: run exited $rc"
 exit $rc
