@@ -85,3 +85,45 @@ def test_unknown_profile_lists_the_available_ones():
     from hpc_sphdem.campaign.errors import CampaignError
     with pytest.raises(CampaignError, match="available: .*local"):
         SL.load_profile("atlantis")
+
+
+def test_a_warning_before_the_run_starts_ends_as_a_resumable_timeout(tmp_path):
+    """The rendered script outside Slurm: a SIGUSR1 that reaches the batch shell while `task
+    begin` is still starting Python (here held 3 s by a slow interpreter) must neither kill the
+    shell (Slurm FAILED, exit 0:10: the job lost) nor start the run: the attempt ends as a
+    resumable timeout, exit 75."""
+    import signal
+    import sys
+    import time
+
+    import yaml
+
+    from hpc_sphdem.campaign import jobs as J
+    from test_campaign_support import ROOT, campaign_cli
+
+    p = tmp_path / "early.yaml"
+    p.write_text(yaml.safe_dump({"campaign": "early", "base": {"scene": "couette",
+                                                               "time": {"max_steps": 5}}}))
+    root = tmp_path / "jobs"
+    assert campaign_cli("campaign", "expand", p, "--jobs-root", root) == 0
+    jid = J.load_index(root, "early")["jobs"][0]["id"]
+    slow = tmp_path / "slow-python"
+    slow.write_text(f"#!/bin/bash\nsleep 3\nexec {sys.executable} \"$@\"\n")
+    slow.chmod(0o755)
+    manifest = tmp_path / "manifest.txt"
+    manifest.write_text(jid + "\n")
+    sp = SL.ArraySpec(campaign="early", submission="sub-0001", job_ids=[jid], resources=RES,
+                      jobs_dir=root / "early", manifest=manifest, log_dir=tmp_path / "logs")
+    script = tmp_path / "job.sbatch"
+    script.write_text(SL.render(sp, _profile("local-mpirun"), python=str(slow), root=ROOT))
+    env = dict(os.environ, SLURM_ARRAY_TASK_ID="0", SLURM_ARRAY_JOB_ID="7", SLURM_JOB_ID="7")
+    proc = subprocess.Popen(["bash", str(script)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGUSR1)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 75, out
+    assert "got SIGUSR1 before the run started: not starting it" in out
+    st = J.read_state(root / "early" / jid)
+    assert st["state"] == "timeout" and st["resumable"], st
+    assert not (root / "early" / jid / "run.h5").exists()
