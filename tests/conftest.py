@@ -29,6 +29,27 @@ _DURATIONS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "durations
 SLOW_UNKNOWN_S = 30.0  # a slow-marked test with no measured duration yet
 
 
+def on_cuda_simulator(body: str, timeout: float = 600):
+    """Run ``body`` (Python source, dedented; it gets ``sys.argv[1]``, an .npz path to save its
+    arrays to, and this folder and the repository on sys.path) in a child process under the
+    Numba CUDA simulator; returns the loaded arrays."""
+    import tempfile
+    import textwrap
+
+    import numpy as np
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    script = f"import sys\nsys.path[:0] = [{ROOT!r}, {here!r}]\n" + textwrap.dedent(body)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "dev.npz")
+        env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", NUMBA_NUM_THREADS="1")
+        proc = subprocess.run([sys.executable, "-c", script, out], env=env, capture_output=True,
+                              text=True, timeout=timeout)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        with np.load(out) as f:
+            return dict(f)
+
+
 def _parallel(config) -> bool:
     # the workers collect (the controller only schedules): a worker's config has workerinput
     return hasattr(config, "workerinput") or bool(getattr(config.option, "numprocesses", None))

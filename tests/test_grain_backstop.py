@@ -6,21 +6,16 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import os
-import subprocess
-import sys
-import tempfile
-import textwrap
 
 import numpy as np
 import pytest
+from conftest import on_cuda_simulator
 
 from hpc_sphdem.geometry.shapes import Disk, Ellipse, radial_outline
 from hpc_sphdem.kernels import host
 from hpc_sphdem.particles import FLUID, GRAIN, WALL
 from hpc_sphdem.sph.formulas import grain_backstop
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DP = 1e-4
 C0SQ = 0.01
 
@@ -156,10 +151,8 @@ def test_a_fluid_particle_in_a_hollow_of_a_grain_is_pushed_out():
 def test_cuda_kernel_matches_host_pass():
     """kernels/cuda_resident.py: grain_backstop_k on the Numba CUDA simulator: the accelerations
     bit for bit, the reaction (atomic adds) to round-off."""
-    script = textwrap.dedent(f"""
-        import numpy as np, sys
-        sys.path.insert(0, {ROOT!r})
-        sys.path.insert(0, {os.path.dirname(os.path.abspath(__file__))!r})
+    dev = on_cuda_simulator("""
+        import numpy as np
         from numba import cuda
         from test_grain_backstop import _rows, DP, C0SQ
         from hpc_sphdem.kernels import cuda_resident as kr, cuda as kc
@@ -172,18 +165,11 @@ def test_cuda_kernel_matches_host_pass():
         kr.grain_backstop_k[kc._blocks(len(x)), kc.TPB](*d, L, DP, C0SQ, dax, day, sums)
         np.savez(sys.argv[1], ax=dax.copy_to_host(), ay=day.copy_to_host(), s=sums.copy_to_host())
     """)
-    with tempfile.TemporaryDirectory() as tmp:
-        out = os.path.join(tmp, "dev.npz")
-        env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", NUMBA_NUM_THREADS="1")
-        proc = subprocess.run([sys.executable, "-c", script, out], env=env, capture_output=True,
-                              text=True, timeout=600)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        dev = np.load(out)
-        x, y, kind, own, mass, gpos, gangle, gcentre, bound, outline, L, R = _rows()
-        ax = np.random.default_rng(4).normal(size=len(x))
-        ay = np.random.default_rng(5).normal(size=len(x))
-        sums = np.zeros((2, 7))
-        host.grain_backstop(kind, own, x, y, mass, gpos, gangle, gcentre, bound, outline, L, DP,
-                            C0SQ, ax, ay, sums)
-        assert np.array_equal(dev["ax"], ax) and np.array_equal(dev["ay"], ay)
-        assert np.allclose(dev["s"], sums, rtol=1e-12, atol=1e-30)
+    x, y, kind, own, mass, gpos, gangle, gcentre, bound, outline, L, R = _rows()
+    ax = np.random.default_rng(4).normal(size=len(x))
+    ay = np.random.default_rng(5).normal(size=len(x))
+    sums = np.zeros((2, 7))
+    host.grain_backstop(kind, own, x, y, mass, gpos, gangle, gcentre, bound, outline, L, DP,
+                        C0SQ, ax, ay, sums)
+    assert np.array_equal(dev["ax"], ax) and np.array_equal(dev["ay"], ay)
+    assert np.allclose(dev["s"], sums, rtol=1e-12, atol=1e-30)

@@ -5,20 +5,16 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import os
-import subprocess
-import sys
-import textwrap
 
 import numpy as np
 import pytest
+from conftest import on_cuda_simulator
 
 from hpc_sphdem.config import resolve_scene
 from hpc_sphdem.kernels import host
 from hpc_sphdem.particles import FLUID, GRAIN, WALL
 from hpc_sphdem.sph.formulas import wall_backstop
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DP = 1e-4
 C0SQ = 0.01
 
@@ -111,11 +107,9 @@ def test_a_particle_sent_at_the_wall_stays_in_the_fluid():
 def test_cuda_kernel_matches_host_pass():
     """kernels/cuda_resident.py: wall_backstop_k on the Numba CUDA simulator: the accelerations
     bit for bit, the reaction (atomic adds) to round-off."""
-    script = textwrap.dedent(f"""
-        import numpy as np, sys
-        sys.path.insert(0, {ROOT!r})
+    dev = on_cuda_simulator("""
+        import numpy as np
         from numba import cuda
-        sys.path.insert(0, {os.path.dirname(os.path.abspath(__file__))!r})
         from test_wall_backstop import _rows, DP, C0SQ
         from hpc_sphdem.kernels import cuda_resident as kr, cuda as kc
         x, y, kind, own, mass, planes = _rows()
@@ -126,19 +120,10 @@ def test_cuda_kernel_matches_host_pass():
                                                        d[6], d[7], r)
         np.savez(sys.argv[1], ax=d[6].copy_to_host(), ay=d[7].copy_to_host(), r=r.copy_to_host())
     """)
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        out = os.path.join(tmp, "dev.npz")
-        env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", NUMBA_NUM_THREADS="1")
-        proc = subprocess.run([sys.executable, "-c", script, out], env=env, capture_output=True,
-                              text=True, timeout=600)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        dev = np.load(out)
-        x, y, kind, own, mass, planes = _rows()
-        ax = np.random.default_rng(4).normal(size=len(x))
-        ay = np.random.default_rng(5).normal(size=len(x))
-        reaction = np.zeros((3, 2))
-        host.wall_backstop(kind, own, x, y, mass, planes, DP, C0SQ, ax, ay, reaction)
-        assert np.array_equal(dev["ax"], ax) and np.array_equal(dev["ay"], ay)
-        assert np.allclose(dev["r"], reaction, rtol=1e-13, atol=0.0)
+    x, y, kind, own, mass, planes = _rows()
+    ax = np.random.default_rng(4).normal(size=len(x))
+    ay = np.random.default_rng(5).normal(size=len(x))
+    reaction = np.zeros((3, 2))
+    host.wall_backstop(kind, own, x, y, mass, planes, DP, C0SQ, ax, ay, reaction)
+    assert np.array_equal(dev["ax"], ax) and np.array_equal(dev["ay"], ay)
+    assert np.allclose(dev["r"], reaction, rtol=1e-13, atol=0.0)

@@ -30,8 +30,8 @@ _sorted_row = _device(rows.sorted_row)
 _half_step_row = _device(rows.half_step_row)
 _full_step_row = _device(rows.full_step_row)
 _wall_backstop = _device(fm.wall_backstop)
-_grain_backstop_row = _device(rows.rebind(rows.grain_backstop_row,
-                                          grain_backstop=_device(fm.grain_backstop)))
+_grain_backstop_row = _device(rows.rebind(rows.grain_backstop_row, grain_backstop=_device(
+    rows.rebind(fm.grain_backstop, wall_backstop=_wall_backstop))))
 
 
 class Transfers:

@@ -17,8 +17,10 @@ from hpc_sphdem.sph import formulas as fm
 
 tait_pressure = njit(cache=True, inline="always")(fm.tait_pressure)
 wall_backstop_accel = njit(cache=True, inline="always")(fm.wall_backstop)
+# the grains' law is the walls' about a plane inside the outline: one text, rebound to the build
 _grain_backstop_row = njit(cache=True, inline="always")(rows.rebind(
-    rows.grain_backstop_row, grain_backstop=njit(cache=True, inline="always")(fm.grain_backstop)))
+    rows.grain_backstop_row, grain_backstop=njit(cache=True, inline="always")(
+        rows.rebind(fm.grain_backstop, wall_backstop=wall_backstop_accel))))
 # rows whose text the device solver's kernels share (kernels/cuda_resident.py)
 _sorted_row = njit(cache=True, inline="always")(rows.sorted_row)
 _half_step_row = njit(cache=True, inline="always")(rows.half_step_row)

@@ -75,12 +75,7 @@ def grain_backstop(depth, dp, c0sq):
     of its lattice hold a fluid particle that creeps inward (0.90 to 1.0 dp over 600 steps in
     the phi 0.47 cell at D/6, with no net force to push it back: docs/validation.md).
     """
-    s = 0.5 * dp - depth
-    onset = 0.25 * dp
-    if s >= onset:
-        return 0.0
-    t = 1.0 - max(s, 0.0) / onset
-    return c0sq / dp * t * t
+    return wall_backstop(0.5 * dp - depth, dp, c0sq)
 
 
 def wendland_f_q(q, fk):
