@@ -95,6 +95,10 @@ class Simulation:
         self.snap_index = 0
         self.last_snap_step = -1
         self.ke_scale = None
+        # wall seconds of the run's computed path over every attempt (checkpoint to checkpoint):
+        # what the run cost, where status.json's wall_s is this attempt's alone
+        self.wall_before = 0.0
+        self.wall0 = time.time()
 
     # -- helpers ----------------------------------------------------------------------------
     @property
@@ -211,6 +215,8 @@ class Simulation:
         s = self.solver
         meta = {"t": s.t, "step": s.step, "dt": s.dt, "hash": self.hash, "snap_index": self.snap_index,
                 "ranks": self.comm.Get_size(), "resume_hash": self.resume_hash}
+        # the same value on every rank: attributes are written collectively
+        meta["wall_s_run"] = self.comm.bcast(self.wall_before + time.time() - self.wall0)
         if self.run_file is not None:  # what run.h5 must hold for a resume from here to be exact
             meta["ts_rows"] = self.run_file.timeseries_rows()
             meta["n_snapshots"] = self.run_file.snapshot_count()
@@ -250,6 +256,7 @@ class Simulation:
         s.step = int(meta["step"])
         s.dt = float(meta["dt"])
         self.snap_index = int(meta["snap_index"])
+        self.wall_before = float(meta.get("wall_s_run", 0.0))
         if s.grains is not None:
             s.grains.load_state_arrays(rep)
         self.diag.load_state_arrays({k[5:]: v for k, v in rep.items() if k.startswith("diag_")})
@@ -304,7 +311,7 @@ class Simulation:
         ocfg = cfg["output"]
         snaps = self.snapshot_times()
         every = ocfg["timeseries_every"]
-        wall0 = time.time()
+        wall0 = self.wall0 = time.time()
         self.last_checkpoint_wall = wall0
         last_progress = wall0
         n_glob = self.n_global()
@@ -373,7 +380,8 @@ class Simulation:
             self.run_file.close()
             if comm.Get_rank() == 0 and ocfg["xdmf"]:
                 write_xdmf(self.path("run.h5"))
-        self.status(state, reason, step=self.step, t=self.t, wall_s=wall, end=end_reason)
+        self.status(state, reason, step=self.step, t=self.t, wall_s=wall,
+                    wall_s_run=self.wall_before + wall, end=end_reason)
         pss = n_glob * steps / wall if wall > 0 else 0.0
         if state == "failed":
             log.error("FAILED: %s", reason)

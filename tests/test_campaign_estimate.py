@@ -78,6 +78,7 @@ def test_cli_table_total_and_rates(tmp_path):
     assert est[0].gpu_hours == pytest.approx(est[0].particle_steps / 1e7 / 3600)
     assert "n/a" in table(estimate_jobs(jobs), 6e5, None).splitlines()[-2]
     assert not (tmp_path / "jobs").exists()  # an estimate writes nothing
+    assert lines[-1].startswith("measured: no finished job of this campaign yet"), out.stdout
     bad = subprocess.run(run + ["--cpu-rate", "-3"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--cpu-rate" in bad.stderr and "Traceback" not in bad.stderr
 
@@ -95,3 +96,27 @@ def test_a_scene_that_cannot_be_built_is_a_config_error_naming_its_key():
     assert n > 0 and dt > 0 and steps > 0 and binding in ("force", "sound", "viscous", "dem")
     with pytest.raises(ConfigError, match=r"^params\.phi"):
         estimate_scenes([ok, bad])
+
+
+def test_measured_rate_from_the_campaigns_finished_jobs():
+    """The rate a campaign's own finished jobs ran at: particle-steps over core-seconds of the
+    whole path (wall_s_run), only jobs that are done; a run written before wall_s_run existed
+    counts only if it ran in one attempt (its wall_s is then the whole run's)."""
+    from hpc_sphdem.campaign.estimate import JobEstimate, measured_line, measured_rate
+
+    def job(i, n):
+        return JobEstimate(i, i, n, 1e-3, "viscous", 1000, n * 1000.0, 1.0, None, 1.0, None)
+
+    est = [job("a", 5000), job("b", 8000), job("c", 3000), job("d", 4000), job("e", 9000)]
+    statuses = {"a": {"state": "done", "step": 60000, "wall_s": 100.0, "wall_s_run": 2000.0},
+                "b": {"state": "done", "step": 90000, "wall_s": 3000.0, "attempts": 1},
+                "c": {"state": "timeout", "step": 500, "wall_s": 10.0, "wall_s_run": 10.0},
+                "d": {"state": "done", "step": 7000, "wall_s": 5.0, "attempts": 3}}
+    cores = {"a": 1, "b": 2, "c": 1, "d": 1, "e": 1}
+    rate, n = measured_rate(est, statuses, cores)
+    assert n == 2
+    assert rate == pytest.approx((5000 * 60000 + 8000 * 90000) / (2000.0 * 1 + 3000.0 * 2))
+    line = measured_line(est, (rate, n))
+    total = sum(e.particle_steps for e in est) / rate / 3600.0
+    assert f"{total:.4g} core-hours" in line and "2 finished job(s)" in line
+    assert measured_rate(est, {"c": statuses["c"]}, cores) is None

@@ -335,7 +335,7 @@ def resumed(runs, tmp_path_factory):
     shutil.copytree(half, other)
     run("periodic_box", half, 2, resume=True)
     run("periodic_box", other, 1, resume=True)
-    return {"2->2": str(half), "2->1": str(other)}
+    return {"2->2": str(half), "2->1": str(other), "first_status": st}
 
 
 def test_resume_is_bit_exact_on_the_same_rank_count(runs, resumed):
@@ -350,6 +350,14 @@ def test_resume_is_bit_exact_on_the_same_rank_count(runs, resumed):
         steps = f["timeseries/step"][...]
         assert np.array_equal(steps, np.arange(5, 201, 5))  # no row lost or repeated at the seam
         assert f["status"].attrs["state"] == "done"
+    # the run's wall seconds add up over its attempts (the checkpoint carries the first's), where
+    # wall_s is the last attempt's alone
+    first = resumed["first_status"]
+    last = json.loads(open(os.path.join(resumed["2->2"], "status.json")).read())
+    assert first["wall_s_run"] == pytest.approx(first["wall_s"], rel=1e-9)
+    # (the first attempt's final checkpoint, written after its status time, adds its own write)
+    assert last["wall_s_run"] == pytest.approx(first["wall_s_run"] + last["wall_s"], rel=0.1)
+    assert last["wall_s_run"] > last["wall_s"] + 0.5 * first["wall_s_run"]
 
 
 def test_resume_on_another_rank_count(runs, resumed):

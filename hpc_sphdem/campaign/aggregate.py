@@ -134,13 +134,15 @@ def read_run(path: Path, rec: dict) -> Record:
 
 
 def run_cost(status_path: Path) -> dict:
-    """The run's wall seconds and steps from its status.json (the last attempt's own count:
-    a resumed run's earlier attempts are not added); None where the file does not say."""
+    """The run's wall seconds and steps from its status.json: the wall seconds of its computed
+    path over every attempt (wall_s_run: a resumed run adds the seconds up to the checkpoint it
+    resumed from; runs written before that key existed give their last attempt's); None where
+    the file does not say."""
     try:
         st = json.loads(Path(status_path).read_text())
     except (OSError, ValueError):
         st = {}
-    return {"wall_s": st.get("wall_s"), "steps": st.get("step")}
+    return {"wall_s": st.get("wall_s_run", st.get("wall_s")), "steps": st.get("step")}
 
 
 def cell_geometry(f) -> dict:

@@ -201,11 +201,21 @@ def cmd_expand(args) -> int:
 @_guard
 def cmd_estimate(args) -> int:
     """Per-job and total cost of the campaign at the stated throughputs."""
-    from .estimate import estimate_jobs, table
+    from .estimate import estimate_jobs, measured_line, measured_rate, table
     camp, exp = _load(args)
     est = estimate_jobs(exp.jobs, args.cpu_rate, args.gpu_rate)
     print(f"campaign {camp.name}: estimate")
     print(table(est, args.cpu_rate, args.gpu_rate))
+    # the rate this campaign's own finished jobs ran at (read only: an estimate writes nothing)
+    cdir = J.campaign_dir(_root(args), camp.name)
+    statuses, cores = {}, {}
+    for j in exp.jobs:
+        st = J.read_status(cdir / j.id) if (cdir / j.id).is_dir() else None
+        if st is not None:
+            st["attempts"] = (J.read_json(cdir / j.id / J.STATE) or {}).get("attempts", 1)
+            statuses[j.id] = st
+        cores[j.id] = j.resources.get("ranks", 1) * (j.resources.get("threads") or 1)
+    print(measured_line(est, measured_rate(est, statuses, cores)))
     return 0
 
 

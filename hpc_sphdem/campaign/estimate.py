@@ -97,6 +97,34 @@ def table(est: list[JobEstimate], cpu_rate: float, gpu_rate: float | None) -> st
     return "\n".join(lines)
 
 
+def measured_rate(est: list[JobEstimate], statuses: dict, cores: dict) -> tuple[float, int] | None:
+    """(particle-steps per core-second, jobs) from the campaign's own finished runs: the sum of
+    particles x steps over the sum of wall seconds x cores, over the jobs whose status.json says
+    done with the wall seconds of their whole path (wall_s_run; a run written before that key:
+    wall_s, one attempt); None where no job qualifies. statuses, cores: by job id."""
+    work = seconds = 0.0
+    n = 0
+    for e in est:
+        st = statuses.get(e.id) or {}
+        wall = st.get("wall_s_run", st.get("wall_s") if st.get("attempts", 1) == 1 else None)
+        if st.get("state") != "done" or not wall or wall <= 0 or not st.get("step"):
+            continue
+        work += float(e.particles) * float(st["step"])
+        seconds += float(wall) * cores.get(e.id, 1)
+        n += 1
+    return (work / seconds, n) if n else None
+
+
+def measured_line(est: list[JobEstimate], rate: tuple[float, int] | None) -> str:
+    """What the table's total comes to at the rate the campaign's finished jobs ran."""
+    if rate is None:
+        return "measured: no finished job of this campaign yet (its rate would replace --cpu-rate here)"
+    r, n = rate
+    core_h = sum(e.particle_steps for e in est) / r / 3600.0
+    return (f"measured: {n} finished job(s) of this campaign ran at {r:.3g} particle-steps per "
+            f"core-second: at that rate the total is {core_h:.4g} core-hours")
+
+
 def total_line(est: list[JobEstimate], gpu_rate: float | None) -> str:
     ps = sum(e.particle_steps for e in est)
     core_h = sum(e.core_hours for e in est)
