@@ -212,7 +212,7 @@ def cmd_estimate(args) -> int:
     for j in exp.jobs:
         st = J.read_status(cdir / j.id) if (cdir / j.id).is_dir() else None
         if st is not None:
-            st["attempts"] = (J.read_json(cdir / j.id / J.STATE) or {}).get("attempts", 1)
+            st["attempts"] = J.read_state(cdir / j.id)["attempts"] or 1
             statuses[j.id] = st
         cores[j.id] = j.resources.get("ranks", 1) * (j.resources.get("threads") or 1)
     print(measured_line(est, measured_rate(est, statuses, cores)))
