@@ -19,7 +19,6 @@ from test_campaign_support import (ROOT, campaign_cli, ensure_slurm, real_solver
 
 REDUCED = ROOT / "campaigns" / "table2_reduced.yaml"
 FULL = ROOT / "campaigns" / "table2.yaml"
-MATRIX_KEYS = ("phi", "Re_p", "density_ratio", "shape")
 
 
 def _matrix(path):
