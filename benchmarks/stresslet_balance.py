@@ -3,7 +3,7 @@
 No contacts, low Re_p: once steady the momentum balance makes mu_r from the walls equal
 1 + S_xz / (mu_f gamma_dot L H) exactly, with no analytic constant, so the gap is the error of the
 stresslet measure. Printed for the midpoint form (each fluid-grain pair force at the pair's
-midpoint, kernels.cpu.grain_pair_moments; what couette_suspension uses) and for the particle-point
+midpoint, kernels.cpu.pair_moments; what couette_suspension uses) and for the particle-point
 form r_k (x) f_k (the earlier measure), over the last third of the run.
 
     python benchmarks/stresslet_balance.py [--n 6 8 12] [--h-over-d 3] [--re 0.1] [--t-viscous 40]
@@ -37,7 +37,7 @@ def disk_balance(n, h_over_d=3.0, re_p=0.1, t_viscous=40.0, every=20, viscosity=
                          **({"sph": {"viscosity": viscosity}} if viscosity else {})})
     sim = Simulation(cfg, None, MPI.COMM_SELF)
     s, g, info = sim.solver, sim.solver.grains, sim.scene.info
-    s.flags |= cpu.GRAIN_STRESSLET  # shear_disk's own diagnostics do not read the stresslet
+    s.flags |= cpu.PAIR_MOMENTS  # shear_disk's own diagnostics do not read the stresslet
     scale = cfg["fluid"]["rho0"] * cfg["fluid"]["nu"] * info["gamma_dot"]
     vs = info["L"] * info["H"] * scale
     rows = []
@@ -47,7 +47,7 @@ def disk_balance(n, h_over_d=3.0, re_p=0.1, t_viscous=40.0, every=20, viscosity=
             wf = s.half_rates.wall_force
             tau = 0.5 * (wf[0, 0] - wf[1, 0]) / info["L"]
             # one grain: the particle-point form is the stresslet without the midpoint moments
-            old = g.s_hydro - s.solid_moment[s.p.a["kind"] == GRAIN].sum(0)[None, :]
+            old = g.s_hydro - s.pair_moment[s.p.a["kind"] == GRAIN].sum(0)[None, :]
             rows.append((tau / scale, 1 + stresslet_xz(g.s_hydro) / vs, 1 + stresslet_xz(old) / vs))
     return tuple(np.mean(rows[2 * len(rows) // 3:], axis=0))
 

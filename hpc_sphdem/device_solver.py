@@ -33,7 +33,7 @@ from numba import cuda
 from hpc_sphdem.config.schema import ConfigError
 from hpc_sphdem.kernels import cuda as kc
 from hpc_sphdem.kernels import cuda_resident as kr
-from hpc_sphdem.particles import FIELDS, GRAIN, WALL, ParticleSet
+from hpc_sphdem.particles import FIELDS, FLUID, GRAIN, WALL, ParticleSet
 from hpc_sphdem.grains import no_stresslet_unless_due
 from hpc_sphdem.solver import Rates, Solver
 
@@ -429,17 +429,21 @@ class DeviceSolver(Solver):
                                                   float(g.period_x), float(self.scene.dp),
                                                   float(ph.c0 * ph.c0), outs[0], outs[1],
                                                   self.grain_backstop_d)
-        self.solid_moment_d = None
-        if self.flags & kc._cpu.GRAIN_STRESSLET and self.stresslet_due and nt:
-            # the stresslet's midpoint moments (Solver.grain_pair_moments), owned order
+        self.pair_moment_d = None
+        self.fluid_virial = None
+        if self.flags & kc._cpu.PAIR_MOMENTS and self.stresslet_due and nt:
+            # the pair forces' moments (Solver.pair_moments), owned order
             mom = [self._empty(nt) for _ in range(4)]
-            k.grain_pair_moments(S["x"], S["y"], S["vx"], S["vy"], vex, vey,
-                                 spin_s if spin_s is not None else vex, S["rho"], pe,
-                                 S["mass"], vol_s, S["kind"], S["own"], S["cell"], start, ncx,
-                                 ncy, params, self.flags, *mom)
-            self.solid_moment_d = [self._empty(n) for _ in range(4)]
-            for src, dst in zip(mom, self.solid_moment_d):
+            k.pair_moments(S["x"], S["y"], S["vx"], S["vy"], vex, vey,
+                           spin_s if spin_s is not None else vex, S["rho"], pe, S["mass"], vol_s,
+                           S["kind"], S["own"], S["cell"], start, ncx, ncy, params, self.flags,
+                           *mom)
+            self.pair_moment_d = [self._empty(n) for _ in range(4)]
+            for src, dst in zip(mom, self.pair_moment_d):
                 kc.scatter_rows(src, perm, n, dst)
+            self.fluid_virial = self._fluid_moment_sums()
+        elif self.flags & kc._cpu.PAIR_MOMENTS and self.stresslet_due:
+            self.fluid_virial = np.zeros(4)  # no rows here: every rank reduces the same shape
         # back to owned order, with the solids' force (SPH mass x acceleration from the fluid)
         r = Rates()
         owned = [self._empty(n) for _ in range(6)]
@@ -474,6 +478,24 @@ class DeviceSolver(Solver):
         self.rates = r
         return r
 
+    def _fluid_moment_sums(self):
+        """Solver.fluid_virial on the device: the fluid rows' moments summed in two stages (up to
+        1024 strided partial sums, then their total) with four numbers coming back; the host
+        sums the same terms in another order (round-off apart)."""
+        rows = self._segments.get("fluid rows")
+        if rows is None:
+            flag = self._empty(self.n, np.int8)
+            if self.n:
+                kr.kind_flag_k[_blocks(self.n), TPB](self.d["kind"], FLUID, flag)
+            rows, _ = self._compact(flag, "reduction")
+            self._segments["fluid rows"] = rows
+        nb = max(1, min(1024, len(rows)))
+        part = cuda.device_array((nb, 4), np.float64)
+        out = cuda.device_array(4, np.float64)
+        kr.strided_sums_k[_blocks(nb), TPB](*self.pair_moment_d, rows, part)
+        kr.column_sums_k[1, 1](part, out)
+        return self.xfer.down(out, "reduction")
+
     # -- grain hooks (GrainSet calls them when the solver has them) ------------------------------
     def grain_partial_sums(self, g):
         """Per-grain force, torque and stresslet moments of this rank's rows (n_grains x 7)."""
@@ -482,8 +504,8 @@ class DeviceSolver(Solver):
         (gpos,) = self._grain_state(g, "pos")
         kr.grain_sums_k[_blocks(g.n), TPB](self.solid_fx_d, self.solid_fy_d, self.d["x"],
                                            self.d["y"], rows, gstart, gpos, float(g.period_x), out)
-        if getattr(self, "solid_moment_d", None) is not None:
-            kr.grain_moment_sums_k[_blocks(g.n), TPB](*self.solid_moment_d, rows, gstart, out)
+        if getattr(self, "pair_moment_d", None) is not None:
+            kr.grain_moment_sums_k[_blocks(g.n), TPB](*self.pair_moment_d, rows, gstart, out)
         if getattr(self, "solid_torque_d", None) is not None:
             # the spin form's torques on the grain rows' spins belong to the grain (Solver)
             kr.grain_torque_sums_k[_blocks(g.n), TPB](self.solid_torque_d, rows, gstart, out)

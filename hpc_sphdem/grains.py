@@ -34,9 +34,9 @@ def _rot(theta):
 def no_stresslet_unless_due(solver, buf):
     """NaN stresslets on the steps that skip the midpoint moments (Solver.stresslet_due): the
     particle-point sum alone is biased low by up to 20 % of mu_r - 1, so it is never passed on."""
-    from hpc_sphdem.kernels.cpu import GRAIN_STRESSLET
+    from hpc_sphdem.kernels.cpu import PAIR_MOMENTS
 
-    if solver.flags & GRAIN_STRESSLET and not getattr(solver, "stresslet_due", True):
+    if solver.flags & PAIR_MOMENTS and not getattr(solver, "stresslet_due", True):
         buf[:, 3:7] = np.nan
     return buf
 
@@ -231,9 +231,9 @@ class GrainSet:
             # the spin form hands each pair's orbital torque to the two particles' spins: a grain
             # particle's share is the grain's (together: each pair force acting at its midpoint)
             buf[:, 2] += np.bincount(b, weights=tq[g], minlength=self.n)
-        mom = getattr(solver, "solid_moment", None)
+        mom = getattr(solver, "pair_moment", None)
         if mom is not None:
-            # each fluid-grain pair force at the pair's midpoint (kernels.cpu.grain_pair_moments)
+            # each fluid-grain pair force at the pair's midpoint (kernels.cpu.pair_moments)
             for c in range(4):
                 buf[:, 3 + c] += np.bincount(b, weights=mom[g, c], minlength=self.n)
         backstop = getattr(solver, "grain_backstop_sums", None)

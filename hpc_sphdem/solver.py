@@ -82,7 +82,8 @@ class Physics:
         self.wall_backstop = sph["wall_backstop"]
         self.grain_backstop = bool(sph["grain_backstop"]) and self.grains
         self.free_surface = bool(getattr(scene, "free_surface", False))
-        # grain stresslets at the pair midpoint: the scene's diagnostics read them (Eq. 22)
+        # the pair forces' moments: grain stresslets at the pair midpoint (Eq. 22) and the
+        # fluid's share of the stress, which the scene's diagnostics read
         self.stresslet = bool(getattr(scene, "stresslet", False))
         self.sps = sph["sps"]
         self.dt_fixed = cfg["time"]["dt"]
@@ -147,7 +148,7 @@ class Physics:
         solver_only = ((self.grains, "GRAINS"),
                        (self.grains and self.dem, "DEM"),
                        (np.any(self.g != 0.0), "GRAVITY"),
-                       (self.grains and self.stresslet, "GRAIN_STRESSLET"))
+                       (self.stresslet, "PAIR_MOMENTS"))
         return _bits(k, terms) | _bits(_cpu_bits, solver_only)
 
 
@@ -186,9 +187,11 @@ class Solver:
         self.step = 0
         self.dt = 0.0
         self.n_sub = 1  # DEM sub-steps of the current step (dem.substeps)
-        # GRAIN_STRESSLET: compute the stresslet's midpoint moments in this step's evaluations
+        # PAIR_MOMENTS: compute the pair forces' moments in this step's evaluations
         # (Simulation.run keeps it to the steps that end in a timeseries row: 1/20 of the cost)
         self.stresslet_due = True
+        self.pair_moment = None  # (n x 4) pair-force moments of the last evaluation that had them
+        self.fluid_virial = None  # their sum over this rank's fluid rows [xx, xy, yx, yy]
         self.rates = None
         self.half_rates = None
         self.moments_tn = None  # the local normalisation's M_i at t_n, owned order (reused at t_n+1/2)
@@ -377,10 +380,13 @@ class Solver:
             owned_rows = perm < n
             r.divr = np.empty(n)
             r.divr[perm[owned_rows]] = divr_s[owned_rows]
-        self.solid_moment = None
-        if self.flags & _cpu_bits.GRAIN_STRESSLET and self.stresslet_due:
-            self.solid_moment = self.grain_pair_moments(S, vex, vey, spin_s, pe, vol_s, start, ncx,
-                                                        ncy, params, perm, n)
+        self.pair_moment = None
+        self.fluid_virial = None
+        if self.flags & _cpu_bits.PAIR_MOMENTS and self.stresslet_due:
+            self.pair_moment = self.pair_moments(S, vex, vey, spin_s, pe, vol_s, start, ncx, ncy,
+                                                 params, perm, n)
+            # summed now: the rows are in this evaluation's owned order until the step migrates
+            self.fluid_virial = self.pair_moment[a["kind"] == FLUID].sum(axis=0)
         # wall forces (fluid on wall), one row per wall: (Fx, Fy)
         wf = np.zeros((max(self.n_walls, 1), 2))
         if self.n_walls:
@@ -392,13 +398,14 @@ class Solver:
         self.rates = r
         return r
 
-    def grain_pair_moments(self, S, vex, vey, spin_s, pe, vol_s, start, ncx, ncy, params, perm, n):
-        """Owned rows' (n x 4) midpoint correction of the grain stresslet (kernels.cpu.
-        grain_pair_moments); GrainSet.partial_sums adds it to r (x) f."""
+    def pair_moments(self, S, vex, vey, spin_s, pe, vol_s, start, ncx, ncy, params, perm, n):
+        """Owned rows' (n x 4) pair-force moments (kernels.cpu.pair_moments): on grain rows the
+        midpoint correction of the stresslet, which GrainSet.partial_sums adds to r (x) f; on
+        fluid rows the fluid's share of the stress (fluid_virial)."""
         nt = len(perm)
         m = [np.empty(nt) for _ in range(4)]
         # host arrays here, so the CPU kernel serves a backend that has no own version
-        getattr(self.k, "grain_pair_moments", _cpu_bits.grain_pair_moments)(
+        getattr(self.k, "pair_moments", _cpu_bits.pair_moments)(
             S["x"], S["y"], S["vx"], S["vy"], vex, vey, spin_s if spin_s is not None else vex,
             S["rho"], pe, S["mass"], vol_s, S["kind"],
             S["own"], S["cell"], start, ncx, ncy, params, self.flags, *m)

@@ -33,8 +33,11 @@ def test_pure_fluid_gives_mu_r_one_from_wall_and_bulk(cli, tmp_path):
         parts = ts["stress_fluid"][...] + ts["stress_hydro"][...] + ts["stress_contact"][...] + \
             ts["stress_reynolds_grain"][...] + ts["stress_reynolds_fluid"][...]
         np.testing.assert_allclose(ts["mu_r_bulk"][...], parts, rtol=0, atol=1e-12)
-    # Eq. 20 has no fluid-stress term to get wrong: 1 within 1 %
+    # the bulk is the fluid's own pair virial here (no grains): the discrete fluid's viscous
+    # stress, 1 within 1 %, and the wall's to 0.5 %
     assert abs(s["mu_r_bulk_mean"] - 1.0) < 0.01, s
+    assert abs(s["stress_fluid_mean"] - s["mu_r_bulk_mean"]) < 1e-4, s  # + the Reynolds stress
+    assert abs(s["mu_r_bulk_mean"] - s["mu_r_wall_mean"]) < 0.005, s
     # The wall stress is the fluid's discrete viscous stress, measured over strain 1-2 while the
     # particle rows slide over each other: 1.0026 with the local (per-particle) normalisation of
     # the central form; 1.024 with the initial-lattice normalisation alone (sph.
@@ -131,16 +134,19 @@ def test_quarter_filled_cell_wall_and_bulk_agree(cli, tmp_path):
             assert s[f"{q}_neff"] > 0 and s[f"{q}_short"] in (0, 1), s
         assert s["mu_r_wall_bulk_agree"] in ("yes", "no") or s["mu_r_wall_bulk_agree"].startswith("undetermined")
     assert s["mu_r_wall_mean"] > 1.2
-    # Measured in this cell (D/6, 16R x 12R, 15 grains; outline contacts, kappa 0.0375, central
-    # form; 2026-12-20): over strain 6-12 wall 1.900 +- 0.100 (n_eff 12, flagged short: the wall
-    # stress still wanders, 1.78 -> 2.07 -> 1.85 strain by strain), bulk (Eq. 20) 2.113 +- 0.097
-    # (n_eff 39), storage -0.242, bulk + storage 1.872 (-1.5 %). The storage term (dQ/dt, x
-    # momentum still moving across the gap) is a boundary term that falls as 1 / window; an earlier
-    # realisation (clump contacts) gave wall 2.107, bulk 2.226, storage -0.129. So: the momentum
-    # balance is checked tightly (what the stresslet measure is responsible for; the old form, the
-    # stresslet at the grain particles, was -11.6 % off it), and wall against Eq. 20 by their own
-    # error bars (a fixed 10 % is 1.5 combined standard errors in 6 strain units of this cell).
-    assert abs(s["mu_r_wall_mean"] - s["mu_r_bulk_plus_storage"]) < 0.03 * s["mu_r_wall_mean"], s
+    # Measured in this cell (D/6, 16R x 12R, 15 grains; outline contacts, grain backstop, kappa
+    # 0.0375, central form; 2026-12-21): over strain 6-12 wall 1.899 +- 0.103 (flagged short: the
+    # wall stress still wanders, 1.78 -> 2.07 -> 1.85 strain by strain), bulk 2.132 +- 0.099 with
+    # the fluid's share measured at 1.020, storage -0.241, bulk + storage 1.890 (-0.4 %; with
+    # Eq. 20's fluid share of exactly 1, -1.5 %). The spin form: wall 2.212, fluid share 1.073,
+    # bulk + storage 2.201 (-0.5 %; -3.8 % with Eq. 20's 1). The storage term (dQ/dt, x momentum
+    # still moving across the gap) is a boundary term that falls as 1 / window. So: the momentum
+    # balance is checked tightly (what the stresslet and fluid-share measures are responsible
+    # for; the stresslet at the grain particles was -11.6 % off it), and wall against the bulk by
+    # their own error bars (a fixed 10 % is 1.5 combined standard errors in 6 strain units here).
+    assert abs(s["mu_r_wall_mean"] - s["mu_r_bulk_plus_storage"]) < 0.015 * s["mu_r_wall_mean"], s
+    # the discrete fluid carries a little more than Eq. 20's mu_f gamma_dot at D/6
+    assert 1.0 < s["stress_fluid_mean"] < 1.1, s
     sem = math.hypot(s["mu_r_wall_sem"], s["mu_r_bulk_sem"])
     assert sem < 0.10 * s["mu_r_wall_mean"], s  # the error bars themselves are informative
     assert abs(s["mu_r_wall_mean"] - s["mu_r_bulk_mean"]) < 3.0 * sem, s

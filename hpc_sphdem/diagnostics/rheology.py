@@ -1,8 +1,15 @@
 """Suspension rheology of a sheared cell (paper Sec. IV, Eqs. 19-23), computed in parallel.
 
 Per diagnostic row: wall stress -> mu_r (Eq. 19); Batchelor bulk stress (Eqs. 20-23) split into
-hydrodynamic stresslet (fluid-grain pair forces at the pair midpoint, kernels/rows.py),
-collisional stresslet, grain and fluid Reynolds stresses; the momentum moment Q whose change over
+the fluid's own viscous share, hydrodynamic stresslet (fluid-grain pair forces at the pair
+midpoint, kernels/rows.py), collisional stresslet, grain and fluid Reynolds stresses. Eq. 20 takes
+the fluid's share to be mu_f gamma_dot exactly (the "1"), true of a continuum Newtonian fluid
+around rigid grains; the discrete fluid's is its pair virial (its bonds, and its halves of those
+with grains and walls), which exceeds 1 at coarse resolution: by 1.9 % (central form) and 7.4 %
+(spin form) in the D/6 phi 0.25 cell, where Eq. 20's 1 left the wall and the bulk 1.5 % and 3.8 %
+apart. stress_fluid is that measured share (1 where the scene computes no pair moments), and
+mu_r_bulk = stress_fluid + the rest: Eq. 20 with its fluid term measured, so the momentum balance
+closes; Eq. 20 as printed is mu_r_bulk - stress_fluid + 1. The momentum moment Q whose change over
 the averaging window (summary stress_storage) closes wall = bulk + storage; mean grain spin
 Omega* = Omega / gamma_dot. After the steady state (detected on mu_r_wall in strain units):
 time-averaged area-weighted profiles across the gap (profiles.py) and the pair distribution
@@ -94,10 +101,15 @@ class SuspensionDiagnostics(Diagnostics):
         ufx = (vx[fluid] - gd * y[fluid]) / (D * gd)
         ufz = vy[fluid] / (D * gd)
         m_f, y_f = a["mass"][fluid], y[fluid]
+        fv = s.fluid_virial  # the same None on every rank: the moments are due on every rank
         red = s.allreduce_sum(np.array([float(np.sum(ufx * ufz)), float(fluid.sum()),
-                                        float(np.sum(m_f * self._moment(y_f, vx[fluid])))]))
+                                        float(np.sum(m_f * self._moment(y_f, vx[fluid]))),
+                                        *(fv if fv is not None else np.zeros(4))]))
         rey_f = red[0] / max(red[1], 1.0)
         q = red[2]
+        # the symmetric part, as the stresslets': the antisymmetric one is the spins' net torque,
+        # zero once they are steady
+        st_f = 0.5 * (red[4] + red[5]) / (LH * scale) if fv is not None else 1.0
         if g is not None and g.n:
             free = g.motion == 1
             ugx = (g.vel[free, 0] - gd * g.pos[free, 1]) / (D * gd)
@@ -115,9 +127,9 @@ class SuspensionDiagnostics(Diagnostics):
         st_c = s_c / scale
         st_rg = -(1.0 - self.phi) * self.Ba * rey_g
         st_rf = -(1.0 - self.phi) * self.Re_p * rey_f
-        mu_bulk = 1.0 + st_h + st_c + st_rg + st_rf
+        mu_bulk = st_f + st_h + st_c + st_rg + st_rf
         strain = sim.t * gd
-        out = {"strain": strain, "mu_r_wall": mu_wall, "mu_r_bulk": mu_bulk, "stress_fluid": 1.0,
+        out = {"strain": strain, "mu_r_wall": mu_wall, "mu_r_bulk": mu_bulk, "stress_fluid": st_f,
                "stress_hydro": st_h, "stress_contact": st_c, "stress_reynolds_grain": st_rg,
                "stress_reynolds_fluid": st_rf, "omega_star": omega_star, "momentum_moment": q}
         for k, v in out.items():

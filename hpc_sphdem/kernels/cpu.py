@@ -92,11 +92,11 @@ _rows = rows.build(njit(**_inline), no_slip_velocity=no_slip_velocity,
                    wendland_f_q=wendland_f_q, wendland_w=w_kernel, pair_momentum=_pair_momentum,
                    pair_continuity=_pair_continuity)
 (_cell_of, _kernel_scalars, _cell_block, _separation, _extrapolate_solid_row,
- _extrapolate_spin_row, _sps_row, _surface_divergence_row, _shear_moment_row, _grain_moment_row,
+ _extrapolate_spin_row, _sps_row, _surface_divergence_row, _shear_moment_row, _moment_row,
  _consts, _add_pair, _fold_sums, _store_rates, _halo_rates) = (_rows[k] for k in (
     "cell_of", "kernel_scalars", "cell_block", "separation", "extrapolate_solid_row",
     "extrapolate_spin_row", "sps_row", "surface_divergence_row", "shear_moment_row",
-    "grain_moment_row", "pair_consts", "add_pair", "fold_sums", "store_rates", "halo_rates"))
+    "moment_row", "pair_consts", "add_pair", "fold_sums", "store_rates", "halo_rates"))
 _ZERO_SUMS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # (ax, ay, drho, gcx, gcy, vsig, spin rate)
 
 # flag bits
@@ -289,10 +289,11 @@ def _pair_sums(i, nb, m, x, y, vx, vy, vvx, vvy, rho, p, mass, vol, fl, txx, txy
 GRAINS = 1 << 20  # grain particles: body accelerations and spin in the extrapolation, body sums
 DEM = 1 << 21  # contacts between grains (and grain-wall planes)
 GRAVITY = 1 << 22  # a body force (gravity or a driving acceleration)
-# grain stresslets at the pair midpoint (grain_pair_moments): only scenes whose diagnostics read
-# GrainSet.s_hydro (couette_suspension) pay for the extra pass over the grain rows
-GRAIN_STRESSLET = 1 << 23
-SOLVER_ONLY_BITS = FREE_SURFACE | GRAINS | DEM | GRAVITY | GRAIN_STRESSLET
+# the pair forces' moments of the grain and fluid rows (pair_moments): the grain stresslets at
+# the pair midpoint and the fluid's share of the stress; only scenes whose diagnostics read them
+# (couette_suspension) pay for the extra pass
+PAIR_MOMENTS = 1 << 23
+SOLVER_ONLY_BITS = FREE_SURFACE | GRAINS | DEM | GRAVITY | PAIR_MOMENTS
 # every other bit selects the fluid_rates variant: a new pair-loop bit needs no entry here
 FLUID_RATES_BITS = ~SOLVER_ONLY_BITS
 
@@ -611,17 +612,19 @@ def max_abs(a):
 
 
 @njit(cache=True, parallel=True)
-def grain_pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
-                       ncx, ncy, params, flags, mxx, mxy, myx, myy):
-    """Per owned grain row: the midpoint moments of its fluid pair forces (kernels/rows.py:
-    grain_moment_row, why there), [xx, xy, yx, yy] like the stresslet's r_a f_b; 0 on every
-    other row."""
+def pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start, ncx, ncy,
+                 params, flags, mxx, mxy, myx, myy):
+    """Per owned grain or fluid row: its share of the moments of its pair forces (kernels/rows.py:
+    moment_row, why there), [xx, xy, yx, yy] like the stresslet's r_a f_b; 0 on every other
+    row. The grain rows' are the midpoint correction of the grain stresslet, the fluid rows'
+    the fluid's own share of the volume-averaged stress."""
     lo_shao = (flags & LO_SHAO) != 0
+    mixed = (flags & MIXED_VISCOSITY) != 0
     local = (flags & LOCAL_VISC_NORM) != 0 and params.shape[0] > N_PARAMS
     use_spin = (flags & SPIN_VISCOSITY) != 0
     for i in prange(x.shape[0]):
-        _grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell,
-                          start, ncx, ncy, params, lo_shao, local, use_spin, mxx, mxy, myx, myy)
+        _moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
+                    ncx, ncy, params, lo_shao, mixed, local, use_spin, mxx, mxy, myx, myy)
 
 
 def empty_params():

@@ -129,11 +129,11 @@ _rows = _rows_src.build(_device, no_slip_velocity=no_slip_velocity,
                         wendland_f=f_kernel, wendland_f_q=wendland_f_q, wendland_w=w_kernel,
                         pair_momentum=_pair_momentum, pair_continuity=_pair_continuity)
 (_cell_of, _kernel_scalars, _cell_block, _separation, _extrapolate_solid_row,
- _extrapolate_spin_row, _sps_row, _shear_moment_row, _grain_moment_row, _pair_consts, _add_pair,
+ _extrapolate_spin_row, _sps_row, _shear_moment_row, _moment_row, _pair_consts, _add_pair,
  _fold_sums, _store_rates, _halo_rates) = (
     _rows[k] for k in ("cell_of", "kernel_scalars", "cell_block", "separation",
                        "extrapolate_solid_row", "extrapolate_spin_row", "sps_row",
-                       "shear_moment_row", "grain_moment_row", "pair_consts", "add_pair",
+                       "shear_moment_row", "moment_row", "pair_consts", "add_pair",
                        "fold_sums", "store_rates", "halo_rates"))
 _ZERO_SUMS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # (ax, ay, drho, gcx, gcy, vsig, spin rate)
 
@@ -449,21 +449,21 @@ def extrapolate_spin(x, y, spin, kind, own, cell, start, ncx, ncy, params, slip,
     call.done()
 
 
-# -- grain stresslets at the pair midpoint (GRAIN_STRESSLET) ---------------------------------
+# -- the pair forces' moments (PAIR_MOMENTS): grain stresslets, the fluid's share --------
 
 
 @cuda.jit(**_ker_opts)
-def _grain_pair_moments_k(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
-                          ncx, ncy, params, lo_shao, local, use_spin, mxx, mxy, myx, myy):
+def _pair_moments_k(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start, ncx,
+                    ncy, params, lo_shao, mixed, local, use_spin, mxx, mxy, myx, myy):
     i = cuda.grid(1)
     if i < x.shape[0]:
-        _grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell,
-                          start, ncx, ncy, params, lo_shao, local, use_spin, mxx, mxy, myx, myy)
+        _moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
+                    ncx, ncy, params, lo_shao, mixed, local, use_spin, mxx, mxy, myx, myy)
 
 
-def grain_pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
-                       ncx, ncy, params, flags, mxx, mxy, myx, myy):
-    """Midpoint moments of the fluid-grain pair forces; see kernels.cpu.grain_pair_moments."""
+def pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start, ncx, ncy,
+                 params, flags, mxx, mxy, myx, myy):
+    """The grain and fluid rows' pair-force moments; see kernels.cpu.pair_moments."""
     n = x.shape[0]
     if n == 0:
         return
@@ -472,10 +472,11 @@ def grain_pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, ow
                                  start)]
     outs = [call.out(a) for a in (mxx, mxy, myx, myy)]
     prm = call.inp(params)
-    local = (int(flags) & LOCAL_VISC_NORM) != 0 and prm.shape[0] > N_PARAMS
-    _grain_pair_moments_k[_blocks(n), TPB](*ins, int(ncx), int(ncy), prm,
-                                           (int(flags) & LO_SHAO) != 0, local,
-                                           (int(flags) & SPIN_VISCOSITY) != 0, *outs)
+    fl = int(flags)
+    local = (fl & LOCAL_VISC_NORM) != 0 and prm.shape[0] > N_PARAMS
+    _pair_moments_k[_blocks(n), TPB](*ins, int(ncx), int(ncy), prm, (fl & LO_SHAO) != 0,
+                                     (fl & MIXED_VISCOSITY) != 0, local,
+                                     (fl & SPIN_VISCOSITY) != 0, *outs)
     call.done()
 
 

@@ -335,7 +335,7 @@ def grain_sums_k(fx, fy, x, y, perm, start, gpos, period, out):
 
 @cuda.jit(**_ker_opts)
 def grain_moment_sums_k(mxx, mxy, myx, myy, perm, start, out):
-    """Adds each grain's midpoint moments (kernels.cuda.grain_pair_moments, owned order) to the
+    """Adds each grain's midpoint moments (kernels.cuda.pair_moments, owned order) to the
     stresslet columns of grain_sums_k's out, as GrainSet.partial_sums does on the host."""
     b = cuda.grid(1)
     if b >= out.shape[0]:
@@ -354,6 +354,42 @@ def grain_moment_sums_k(mxx, mxy, myx, myy, perm, start, out):
     out[b, 4] += s1
     out[b, 5] += s2
     out[b, 6] += s3
+
+
+@cuda.jit(**_ker_opts)
+def strided_sums_k(a0, a1, a2, a3, rows, part):
+    """part[b] = the sums of a0..a3 over rows[b], rows[b + nb], ... (nb = part's rows): the first
+    stage of a four-column sum over the listed rows, in a fixed order."""
+    b = cuda.grid(1)
+    nb = part.shape[0]
+    if b >= nb:
+        return
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    for k in range(b, rows.shape[0], nb):
+        i = rows[k]
+        s0 += a0[i]
+        s1 += a1[i]
+        s2 += a2[i]
+        s3 += a3[i]
+    part[b, 0] = s0
+    part[b, 1] = s1
+    part[b, 2] = s2
+    part[b, 3] = s3
+
+
+@cuda.jit(**_ker_opts)
+def column_sums_k(part, out):
+    """out[c] = sum_b part[b, c], one thread: the second stage of strided_sums_k."""
+    if cuda.grid(1) != 0:
+        return
+    for c in range(out.shape[0]):
+        s = 0.0
+        for b in range(part.shape[0]):
+            s += part[b, c]
+        out[c] = s
 
 
 # -- grains ----------------------------------------------------------------------------------

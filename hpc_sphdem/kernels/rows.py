@@ -295,13 +295,14 @@ def store_rates(i, sums, ax, ay, drho, gcx, gcy, vsig, dspin, use_spin):
         dspin[i] = sums[6]
 
 
-def grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
-                     ncx, ncy, params, lo_shao, local, use_spin, mxx, mxy, myx, myy):
-    """The midpoint moments of an owned grain row's fluid pair forces, [xx, xy, yx, yy] like the
-    stresslet's r_a f_b: -1/2 sum_j x_ij (x) m_i a_ij over the fluid neighbours j, with a_ij
-    fluid_rates' pair acceleration of the grain row (sph/pair_body.py: the pressure and viscous
-    terms; SPS and diffusion act between fluid rows only); 0 on every other row. spin: the sorted
-    spins (extrapolated on solids), read only with use_spin.
+def moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start, ncx,
+               ncy, params, lo_shao, mixed, local, use_spin, mxx, mxy, myx, myy):
+    """An owned row's share of its pair forces' moments, [xx, xy, yx, yy] like the stresslet's
+    r_a f_b: -1/2 sum_j x_ij (x) m_i a_ij, with a_ij fluid_rates' pair acceleration of row i
+    (sph/pair_body.py: the pressure and viscous terms; SPS and diffusion are left out: no
+    suspension cell runs SPS, and diffusion moves no momentum). A grain row sums over its fluid
+    neighbours, a fluid row over every neighbour (fluid, grain, wall), a wall row is 0. spin:
+    the sorted spins (extrapolated on solids), read only with use_spin.
 
     Why the moments: a pair force acts along the bond between x_k and x_j; the Irving-Kirkwood
     (virial) split gives half of each bond's moment to either partner, i.e. it acts at the pair's
@@ -310,27 +311,36 @@ def grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, o
     mu_f gamma_dot nor to the grain, and a single free disk's 1 + stresslet falls 21 % (of
     mu_r - 1) below its wall stress at D/6 (12 % at D/12). Adding the moments
     m_k = -1/2 sum_j x_kj (x) f_kj to r_k (x) f_k closes that balance to 2 % at D/6 and 0.4 % at
-    D/8-D/12 (benchmarks/stresslet_balance.py).
+    D/8-D/12 (benchmarks/stresslet_balance.py). The fluid rows' moments, summed, are the fluid's
+    own share of the volume-averaged stress (its bonds with each other, and its halves of those
+    with grains and walls): Eq. 20 takes it to be mu_f gamma_dot L H, which the discrete fluid
+    only approaches with resolution (diagnostics/rheology.py).
     """
     sxx = 0.0
     sxy = 0.0
     syx = 0.0
     syy = 0.0
-    if kind[i] == GRAIN and own[i] != 0:
+    grain_i = kind[i] == GRAIN
+    if own[i] != 0 and (grain_i or kind[i] == FLUID):
         h, inv_h, fk, eta2, support2 = kernel_scalars(params)
         c0 = params[P_C0]
-        # a grain row: no diffusion, SPS or shifting; mixed is the central form at a grain
-        terms = (False, False, False, False, lo_shao, False, local, use_spin)
+        # no diffusion, SPS or shifting; mixed is the central form at a grain
+        terms = (False, False, False, False, lo_shao, mixed, local, use_spin)
         consts = (params[P_NU], params[P_NU_C], h, 0.0, 0.0, 0.0, 1.0 / (c0 * c0))
         c_i = params[N_PARAMS + i] if local else 1.0
         sp_i = spin[i] if use_spin else 0.0
-        me = (mass[i], vol[i], rho[i], 1.0 / rho[i], rho[i], p[i], vex[i], vey[i], vx[i], vy[i],
-              0.0, 1.0, c_i, sp_i, 0.0, 0.0, 0.0)
+        if grain_i:
+            me = (mass[i], vol[i], rho[i], 1.0 / rho[i], rho[i], p[i], vex[i], vey[i], vx[i],
+                  vy[i], 0.0, 1.0, c_i, sp_i, 0.0, 0.0, 0.0)
+        else:
+            me = (mass[i], vol[i], rho[i], 1.0 / rho[i], rho[i], p[i], vx[i], vy[i], vx[i],
+                  vy[i], 1.0, 0.0, c_i, sp_i, 0.0, 0.0, 0.0)
         hm = -0.5 * mass[i]
         row0, row1, width = cell_block(cell[i], ncx, ncy)
         for row in range(row0, row1, ncx):
             for j in range(start[row], start[row + width]):
-                if kind[j] != FLUID:
+                fluid_j = kind[j] == FLUID
+                if j == i or (grain_i and not fluid_j):
                     continue
                 dx, dy, r2 = separation(x, y, i, j)
                 if r2 >= support2:
@@ -338,8 +348,13 @@ def grain_moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, o
                 f = wendland_f_q(math.sqrt(r2) * inv_h, fk)
                 c_j = params[N_PARAMS + j] if local else 1.0
                 sp_j = spin[j] if use_spin else 0.0
-                other = (mass[j], vol[j], rho[j], 1.0 / rho[j], rho[j], p[j], vx[j], vy[j], vx[j],
-                         vy[j], 1.0, 0.0, c_j, sp_j, 0.0, 0.0, 0.0)
+                if fluid_j:
+                    other = (mass[j], vol[j], rho[j], 1.0 / rho[j], rho[j], p[j], vx[j], vy[j],
+                             vx[j], vy[j], 1.0, 0.0, c_j, sp_j, 0.0, 0.0, 0.0)
+                else:  # a solid: its no-slip (mirrored) velocity, as in fluid_rates
+                    other = (mass[j], vol[j], rho[j], 1.0 / rho[j], rho[j], p[j], vex[j], vey[j],
+                             vx[j], vy[j], 0.0, 1.0 if kind[j] == GRAIN else 0.0, c_j, sp_j,
+                             0.0, 0.0, 0.0)
                 ax, ay, _, _ = pair_momentum(terms, consts, (dx, dy, r2, f, 1.0 / (r2 + eta2)), me,
                                              other)
                 sxx += hm * dx * ax
@@ -455,7 +470,7 @@ def grain_backstop_row(px, py, b, gpos, gangle, gcentre, bound_r, outline_r, per
 # callees first: each is compiled against the builds of those before it
 ORDER = ("cell_of", "kernel_scalars", "cell_block", "separation", "extrapolate_solid_row",
          "extrapolate_spin_row", "sps_row", "surface_divergence_row", "shear_moment_row",
-         "pair_consts", "add_pair", "fold_sums", "store_rates", "halo_rates", "grain_moment_row",
+         "pair_consts", "add_pair", "fold_sums", "store_rates", "halo_rates", "moment_row",
          "half_step_row", "full_step_row")
 
 

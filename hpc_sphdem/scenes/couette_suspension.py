@@ -69,7 +69,7 @@ class couette_suspension:
                 "n_grains": n_grains, "mu_f": mu_f}
         sc = Scene("couette_suspension", dp, (0.0, L, -nl * dp, H + nl * dp), True, parts + blocks,
                    walls, (0.0, 0.0), Uw, grains=gs, t_end=t_end, info=info, fluid_ylim=(0.0, H))
-        sc.stresslet = True  # Eq. 22 from pair-midpoint moments (kernels.cpu.grain_pair_moments)
+        sc.stresslet = True  # Eq. 22 and the fluid's share from pair moments (kernels.cpu.pair_moments)
         sc.diagnostics = SuspensionDiagnostics(
             L, H, R, gd, mu_f, rho0, phi_real, prm["Re_p"], Ba, prm["n_layers"], prm["n_theta"],
             prm["steady_detect"], prm["strain_window"], prm["steady_window"], prm["strain_min"],

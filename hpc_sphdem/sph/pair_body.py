@@ -5,7 +5,7 @@ scalars; they call the formulas of :mod:`hpc_sphdem.sph.formulas` by bare name. 
 sums fluid pairs calls them: the CPU's gather and symmetric (half-shell) loops in kernels/cpu.py
 (the symmetric one takes the other end's momentum share from the pair's antisymmetry and calls
 pair_continuity with the ends swapped), the CUDA float64 and float32 kernels in kernels/cuda.py,
-and the grain stresslet's midpoint moments (kernels/rows.py: grain_moment_row). Each compiles it
+and the pair-force moments (kernels/rows.py: moment_row). Each compiles it
 against its own builds of the formulas (:func:`rebind`): ``njit(inline="always")`` on the CPU, ``cuda.jit(device=True)`` on
 the GPU. So a new term, or a new viscous form, is written here once. The loops only load the
 two particles' fields into tuples (each in its own way: float32 loads are widened, solids take
