@@ -55,7 +55,7 @@ blocks:
     - {label: pair_shear Ly0.08, params.Ly: 0.08}
     - {label: pair_shear Ly0.10, params.Ly: 0.1}
   - name: sunflower_flow_full
-    set: {scene: sunflower_flow, sph.cfl: 0.5, sph.viscous_dt_factor: 0.0625, output.snapshots: 2, output.timeseries_every: 20, output.progress_every_s: 60}
+    set: {scene: sunflower_flow, sph.cfl: 0.5, output.snapshots: 2, output.timeseries_every: 20, output.progress_every_s: 60}
     cases:
     - {label: sunflower_flow coarse, resolution.n: 50}
     - {label: sunflower_flow fine, resolution.n: 100}

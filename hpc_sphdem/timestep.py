@@ -14,10 +14,17 @@ import math
 from dataclasses import dataclass
 
 # sph.viscous_dt_factor's default: half the largest kappa the stability study found stable with
-# the default (central) viscous form, 0.075 (docs/time_to_solution.md). The spin form held only
-# to 0.05 (its doubled coefficient is twice the viscosity for the highest wavenumbers): with it
-# use half of that, sph.viscous_dt_factor: 0.025
+# each viscous form (docs/time_to_solution.md): 0.075 for the central form, 0.05 for the spin
+# form (its doubled coefficient is twice the viscosity for the highest wavenumbers)
 KAPPA_DEFAULT = 0.0375
+KAPPA_SPIN = 0.025
+
+
+def default_kappa(viscosity: str) -> float:
+    """sph.viscous_dt_factor where the scene leaves it null: the viscous form's own."""
+    return KAPPA_SPIN if viscosity == "spin" else KAPPA_DEFAULT
+
+
 # the largest number of DEM sub-steps dem.substeps = auto takes in one fluid step
 MAX_AUTO_SUBSTEPS = 64
 

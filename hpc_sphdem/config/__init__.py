@@ -17,7 +17,7 @@ import yaml
 from hpc_sphdem.config import safe_yaml
 from hpc_sphdem.config.schema import AutoOrInt, B, ConfigError, F, I, S, Section, Spec  # noqa: F401  (re-exported)
 from hpc_sphdem.config.scenes import SCHEMAS
-from hpc_sphdem.timestep import KAPPA_DEFAULT
+from hpc_sphdem.timestep import default_kappa
 
 COMMON = {
     "fluid": Section({
@@ -39,18 +39,19 @@ COMMON = {
                                              "Re; sph/eos.py)"),
         "cfl": F(0.2, 0.0, 1.0, lo_open=True,
                  doc="C: multiplies the force and sound-speed step limits (not the viscous one)"),
-        "viscous_dt_factor": F(KAPPA_DEFAULT, 0.0, 1.0, lo_open=True,
-                               doc="kappa in the viscous step limit dt_nu = kappa h^2/nu: half the "
-                                   "largest stable one (benchmarks/stability.py --kappa); the "
-                                   "rule before issue 18 was 0.025"),
+        "viscous_dt_factor": F(None, 0.0, 1.0, lo_open=True, nullable=True,
+                               doc="kappa in the viscous step limit dt_nu = kappa h^2/nu; null: "
+                                   "the viscous form's own, half the largest stable one "
+                                   "(benchmarks/stability.py --kappa): 0.025 for spin, 0.0375 "
+                                   "for the others"),
         "density_diffusion": B(True),
         "delta": F(0.1, 0.0, 1.0),
         "sps": B(False, doc="sub-particle-scale turbulence stress"),
-        "viscosity": S("central", ("central", "spin", "lo_shao", "mixed"),
-                       doc="laminar term: central (conserves angular momentum, anisotropic on the "
-                           "lattice), spin (Lo & Shao on the velocity less the particle spins: "
-                           "isotropic, symmetric stress, conserves angular momentum; not yet the "
-                           "default: docs/viscosity.md), Lo & Shao (isotropic, over-spins a free "
+        "viscosity": S("spin", ("spin", "central", "lo_shao", "mixed"),
+                       doc="laminar term: spin (Lo & Shao on the velocity less the particle "
+                           "spins: isotropic, symmetric stress, conserves angular momentum; "
+                           "docs/viscosity.md), central (conserves angular momentum, "
+                           "anisotropic on the lattice), Lo & Shao (isotropic, over-spins a free "
                            "grain), or mixed (Lo & Shao except at grains)"),
         "viscosity_normalisation": B(True, doc="scale the laminar term to be exact on the lattice"),
         "local_viscosity_normalisation": B(True, doc="central form: per particle, from its current "
@@ -143,6 +144,9 @@ def resolve_scene(raw) -> dict:
     top = Section(fields)
     merged = deep_merge(getattr(mod, "DEFAULTS", {}), raw)
     resolved = top.resolve("", merged)
+    sph = resolved["sph"]
+    if sph["viscous_dt_factor"] is None:
+        sph["viscous_dt_factor"] = default_kappa(sph["viscosity"])
     if hasattr(mod, "check"):
         mod.check(resolved)
     return resolved
