@@ -5,8 +5,11 @@
 * steady Couette: the viscosity recovered from the wall shear stress timeseries ``tau_wall``;
 * a closed hydrostatic tank: the fluid stays at rest and the bottom wall carries its weight.
 
-Tolerances are the errors measured at n = 20 (h = 1.7 dp, central viscosity with the lattice
-normalisation) plus ~25 %, see the tables below; the run-to-run numbers are deterministic.
+Tolerances are the errors measured at n = 20 (h = 1.7 dp, each viscous form with the lattice
+normalisation) plus ~25 %, see the tables below; the run-to-run numbers are deterministic. The
+start-up flows are checked with the default (spin) form and with the central form: the spin
+form's wall is first order at this n (its solids' spins are the Shepard mean of the fluid's,
+not the wall's vorticity: docs/viscosity.md), so its errors are 2-6x the central form's.
 """
 from __future__ import annotations
 
@@ -25,9 +28,16 @@ N = 20
 # (and on a loaded shared machine libgomp's spinning barriers cost 10x)
 ENV = {"NUMBA_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE"}
 TIMES = (0.0225, 0.045, 0.1125, 0.225)
-# max |u - u_exact| / U_ref in %, measured at n = 20 (U_ref: the plate speed, the centre-line speed)
-MEASURED = {"couette": (0.403, 0.345, 0.254, 0.193), "poiseuille": (0.220, 0.152, 0.079, 0.193)}
-TOL = {"couette": (0.50, 0.43, 0.32, 0.25), "poiseuille": (0.28, 0.20, 0.11, 0.25)}
+# max |u - u_exact| / U_ref in %, measured at n = 20 (U_ref: the plate speed, the centre-line
+# speed), per viscous form
+MEASURED = {("couette", "central"): (0.403, 0.345, 0.254, 0.193),
+            ("poiseuille", "central"): (0.220, 0.152, 0.079, 0.193),
+            ("couette", "spin"): (1.381, 0.744, 0.504, 0.362),
+            ("poiseuille", "spin"): (0.383, 0.513, 0.909, 1.112)}
+TOL = {("couette", "central"): (0.50, 0.43, 0.32, 0.25),
+       ("poiseuille", "central"): (0.28, 0.20, 0.11, 0.25),
+       ("couette", "spin"): (1.73, 0.93, 0.63, 0.45),
+       ("poiseuille", "spin"): (0.48, 0.64, 1.14, 1.39)}
 
 
 def _run(tmp_path_factory, scene, sets):
@@ -51,6 +61,18 @@ def couette_run(tmp_path_factory):
 @pytest.fixture(scope="module")
 def poiseuille_run(tmp_path_factory):
     return _run(tmp_path_factory, "poiseuille", ["time.t_end=0.225", "output.snapshots=100"])
+
+
+@pytest.fixture(scope="module")
+def couette_central_run(tmp_path_factory):
+    return _run(tmp_path_factory, "couette", ["time.t_end=0.225", "output.snapshots=100",
+                                              "sph.viscosity=central"])
+
+
+@pytest.fixture(scope="module")
+def poiseuille_central_run(tmp_path_factory):
+    return _run(tmp_path_factory, "poiseuille", ["time.t_end=0.225", "output.snapshots=100",
+                                                 "sph.viscosity=central"])
 
 
 def _errors(path, scene):
@@ -78,14 +100,16 @@ def _errors(path, scene):
     return errs
 
 
+@pytest.mark.parametrize("form", ["spin", "central"])
 @pytest.mark.parametrize("scene", ["couette", "poiseuille"])
-def test_startup_flow_matches_the_series_solution(scene, request):
-    path = request.getfixturevalue(f"{scene}_run")
+def test_startup_flow_matches_the_series_solution(scene, form, request):
+    path = request.getfixturevalue(f"{scene}_run" if form == "spin" else f"{scene}_{form}_run")
     errs = _errors(path, scene)
-    for t, e, tol, m in zip(TIMES, errs, TOL[scene], MEASURED[scene]):
-        assert e < tol, f"{scene} t={t}: max error {e:.3f} % of U (tolerance {tol} %, measured {m} %)"
+    key = (scene, form)
+    for t, e, tol, m in zip(TIMES, errs, TOL[key], MEASURED[key]):
+        assert e < tol, f"{key} t={t}: max error {e:.3f} % of U (tolerance {tol} %, measured {m} %)"
     # and not suspiciously better than measured: a silently changed scheme shows up here too
-    assert errs[-1] > 0.5 * MEASURED[scene][-1]
+    assert errs[-1] > 0.5 * MEASURED[key][-1]
 
 
 def test_steady_couette_recovers_the_viscosity_from_the_wall_stress(couette_run):
@@ -101,7 +125,7 @@ def test_steady_couette_recovers_the_viscosity_from_the_wall_stress(couette_run)
     mu_exact = 1000.0 * info["nu"]
     tail = t > 0.8
     mu = tau[tail] / gamma_dot
-    # measured at n = 20: mu / mu_exact = 1.0036, steady to 7e-6 over the last 0.2 s
+    # measured at n = 20 (spin form): mu / mu_exact = 1.0062 (central 1.0036)
     assert mu.mean() == pytest.approx(mu_exact, rel=0.01)
     assert mu.std() < 1e-4 * mu_exact
     # each wall carries that stress (the fixed bottom is dragged along +x, the top held back);

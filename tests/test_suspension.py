@@ -34,13 +34,14 @@ def test_pure_fluid_gives_mu_r_one_from_wall_and_bulk(cli, tmp_path):
             ts["stress_reynolds_grain"][...] + ts["stress_reynolds_fluid"][...]
         np.testing.assert_allclose(ts["mu_r_bulk"][...], parts, rtol=0, atol=1e-12)
     # the bulk is the fluid's own pair virial here (no grains): the discrete fluid's viscous
-    # stress, 1 within 1 %, and the wall's to 0.5 %
+    # stress, 1 within 1 %, and the wall's to 1 % (measured: 0.998 against 1.005 with the spin
+    # form, whose walls also take the pairs' spin couples; the central form 0.3 % apart)
     assert abs(s["mu_r_bulk_mean"] - 1.0) < 0.01, s
     assert abs(s["stress_fluid_mean"] - s["mu_r_bulk_mean"]) < 1e-4, s  # + the Reynolds stress
-    assert abs(s["mu_r_bulk_mean"] - s["mu_r_wall_mean"]) < 0.005, s
+    assert abs(s["mu_r_bulk_mean"] - s["mu_r_wall_mean"]) < 0.01, s
     # The wall stress is the fluid's discrete viscous stress, measured over strain 1-2 while the
-    # particle rows slide over each other: 1.0026 with the local (per-particle) normalisation of
-    # the central form; 1.024 with the initial-lattice normalisation alone (sph.
+    # particle rows slide over each other: 1.0054 with the spin form (the default), 1.0026 with
+    # the local (per-particle) normalisation of the central form; 1.024 with the initial-lattice normalisation alone (sph.
     # local_viscosity_normalisation=false), whose lattice sum drifts with the row offset (below)
     assert abs(s["mu_r_wall_mean"] - 1.0) < 0.01, s
 

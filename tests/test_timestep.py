@@ -8,7 +8,8 @@ from mpi4py import MPI
 
 from hpc_sphdem.config import resolve_scene
 from hpc_sphdem.simulation import Simulation
-from hpc_sphdem.timestep import KAPPA_DEFAULT, MAX_AUTO_SUBSTEPS, StepLimits, dem_cap, step_limits
+from hpc_sphdem.timestep import (KAPPA_DEFAULT, KAPPA_SPIN, MAX_AUTO_SUBSTEPS, StepLimits, dem_cap,
+                                 default_kappa, step_limits)
 
 
 def test_cfl_scales_force_and_sound_but_not_the_viscous_limit():
@@ -37,7 +38,16 @@ def test_solver_step_in_a_viscous_bound_flow_is_kappa_h2_over_nu(cfl):
         s.advance()
     h, nu = s.phys.h, cfg["fluid"]["nu"]
     assert s.dt_limits.binding(cfl) == "viscous"
-    assert s.dt == pytest.approx(KAPPA_DEFAULT * h * h / nu, rel=1e-12)
+    # kappa left null: the default viscous form's own (the spin form's 0.025)
+    assert cfg["sph"]["viscous_dt_factor"] == default_kappa(cfg["sph"]["viscosity"]) == KAPPA_SPIN
+    assert s.dt == pytest.approx(KAPPA_SPIN * h * h / nu, rel=1e-12)
+
+
+def test_each_viscous_form_has_its_own_default_kappa_and_a_set_one_wins():
+    base = {"scene": "couette", "resolution": {"n": 10}}
+    for form, kappa in (("spin", KAPPA_SPIN), ("central", KAPPA_DEFAULT), ("lo_shao", KAPPA_DEFAULT)):
+        assert resolve_scene(dict(base, sph={"viscosity": form}))["sph"]["viscous_dt_factor"] == kappa
+    assert resolve_scene(dict(base, sph={"viscous_dt_factor": 0.01}))["sph"]["viscous_dt_factor"] == 0.01
 
 
 def test_sound_speed_rule():
