@@ -5,9 +5,9 @@ the fluid's own viscous share, hydrodynamic stresslet (fluid-grain pair forces a
 midpoint, kernels/rows.py), collisional stresslet, grain and fluid Reynolds stresses. Eq. 20 takes
 the fluid's share to be mu_f gamma_dot exactly (the "1"), true of a continuum Newtonian fluid
 around rigid grains; the discrete fluid's is its pair virial (its bonds, and its halves of those
-with grains and walls), which exceeds 1 at coarse resolution: by 1.9 % (central form) and 7.4 %
-(spin form) in the D/6 phi 0.25 cell, where Eq. 20's 1 left the wall and the bulk 1.5 % and 3.8 %
-apart. stress_fluid is that measured share (1 where the scene computes no pair moments), and
+with grains and walls), which departs from 1 at coarse resolution: +1.9 % (central form) and
++7.4 % (spin form) in the D/6 phi 0.25 cell, where Eq. 20's 1 left the wall and the bulk 1.5 % and
+3.8 % apart; -6 to +4 % in the demo's small D/6 cells. stress_fluid is that measured share (1 where the scene computes no pair moments), and
 mu_r_bulk = stress_fluid + the rest: Eq. 20 with its fluid term measured, so the momentum balance
 closes; Eq. 20 as printed is mu_r_bulk - stress_fluid + 1. The momentum moment Q whose change over
 the averaging window (summary stress_storage) closes wall = bulk + storage; mean grain spin
