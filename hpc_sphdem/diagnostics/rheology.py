@@ -7,7 +7,8 @@ the fluid's share to be mu_f gamma_dot exactly (the "1"), true of a continuum Ne
 around rigid grains; the discrete fluid's is its pair virial (its bonds, and its halves of those
 with grains and walls), which departs from 1 at coarse resolution: +1.9 % (central form) and
 +7.4 % (spin form) in the D/6 phi 0.25 cell, where Eq. 20's 1 left the wall and the bulk 1.5 % and
-3.8 % apart; -6 to +4 % in the demo's small D/6 cells. stress_fluid is that measured share (1 where the scene computes no pair moments), and
+3.8 % apart; -6 to +4 % in the demo's small D/6 cells; +9.3 % (spin) at D/8 in the phi 0.25
+cell: not a plain resolution error (docs/viscosity.md). stress_fluid is that measured share (1 where the scene computes no pair moments), and
 mu_r_bulk = stress_fluid + the rest: Eq. 20 with its fluid term measured, so the momentum balance
 closes; Eq. 20 as printed is mu_r_bulk - stress_fluid + 1. The momentum moment Q whose change over
 the averaging window (summary stress_storage) closes wall = bulk + storage; mean grain spin
