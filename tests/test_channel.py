@@ -8,8 +8,9 @@
 Tolerances are the errors measured at n = 20 (h = 1.7 dp, each viscous form with the lattice
 normalisation) plus ~25 %, see the tables below; the run-to-run numbers are deterministic. The
 start-up flows are checked with the default (spin) form and with the central form: the spin
-form's wall is first order at this n (its solids' spins are the Shepard mean of the fluid's,
-not the wall's vorticity: docs/viscosity.md), so its errors are 2-6x the central form's.
+form's wall is first order at this n (Adami's mirror, which its full relative velocity feels
+more than the central form's v_ij . x_ij: docs/viscosity.md), so its errors are 2-6x the
+central form's.
 """
 from __future__ import annotations
 
