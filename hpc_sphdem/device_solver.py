@@ -188,17 +188,26 @@ class DeviceSolver(Solver):
             out.append(d)
         return out
 
+    def _rows_of(self, want):
+        """Rows of kind ``want`` in ascending index and their count (device), kept with the
+        segments until the rows change."""
+        key = ("rows", want)
+        got = self._segments.get(key)
+        if got is None:
+            flag = self._empty(self.n, np.int8)
+            if self.n:
+                kr.kind_flag_k[_blocks(self.n), TPB](self.d["kind"], want, flag)
+            got = self._compact(flag, "reduction")
+            self._segments[key] = got
+        return got
+
     def _segments_of(self, want, nseg):
         """Rows of kind ``want`` grouped by body, ascending index within a body (device)."""
         key = (want, nseg)
         seg = self._segments.get(key)
         if seg is not None:
             return seg
-        n = self.n
-        flag = self._empty(n, np.int8)
-        if n:
-            kr.kind_flag_k[_blocks(n), TPB](self.d["kind"], want, flag)
-        idx, m = self._compact(flag, "reduction")
+        idx, m = self._rows_of(want)
         start = self._empty(nseg + 1, np.int64)
         rows = self._empty(m, np.int64)
         if m:
@@ -482,13 +491,7 @@ class DeviceSolver(Solver):
         """Solver.fluid_virial on the device: the fluid rows' moments summed in two stages (up to
         1024 strided partial sums, then their total) with four numbers coming back; the host
         sums the same terms in another order (round-off apart)."""
-        rows = self._segments.get("fluid rows")
-        if rows is None:
-            flag = self._empty(self.n, np.int8)
-            if self.n:
-                kr.kind_flag_k[_blocks(self.n), TPB](self.d["kind"], FLUID, flag)
-            rows, _ = self._compact(flag, "reduction")
-            self._segments["fluid rows"] = rows
+        rows, _ = self._rows_of(FLUID)
         nb = max(1, min(1024, len(rows)))
         part = cuda.device_array((nb, 4), np.float64)
         out = cuda.device_array(4, np.float64)

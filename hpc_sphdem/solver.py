@@ -509,10 +509,16 @@ class Solver:
         """The rates at t_n (evaluated unless a diagnostic already did), this step's dt and its
         rigid-body sub-step count (self.dt, self.n_sub): the start both solvers share."""
         if self.rates is None:
-            self.evaluate(self.t)
-            if self.grains is not None:
-                # predictor contact forces: spring increment over half the last step, not kept
-                self.grains.absorb(self, self.rates, commit=False, dt_hist=0.5 * self.dt)
+            # no pair moments at t_n: every reader (the grains' stresslets, the fluid's share)
+            # takes the half step's, which overwrite these before anything reads them
+            due, self.stresslet_due = self.stresslet_due, False
+            try:
+                self.evaluate(self.t)
+                if self.grains is not None:
+                    # predictor contact forces: spring increment over half the last step, not kept
+                    self.grains.absorb(self, self.rates, commit=False, dt_hist=0.5 * self.dt)
+            finally:
+                self.stresslet_due = due
         r0 = self.rates
         dt = self.compute_dt(r0)
         self.dt = dt
