@@ -1,0 +1,94 @@
+"""The viscous operator at a no-slip wall, in one evaluation of an exact flow (no time stepping).
+
+The body-force-driven channel (scene ``poiseuille``, walls at y = 0 and L) is set to its steady
+profile u = g y (L - y) / (2 nu), v = 0, and for the spin form the fluid spins to half its
+vorticity, -u'(y)/2. One evaluation of the rates then gives each fluid layer's viscous
+acceleration, which must be nu u'' = -g at every layer (the rates leave gravity out).
+
+Two continuations into the walls:
+
+* ``"code"``: the solver's own (Adami's mirror for the velocities, for the spin form the
+  Shepard mean of the fluid spins; kernels/rows.py), so a layer's departure from -g is the
+  wall's error as the runs see it;
+* ``"exact"``: the same profile and spins continued analytically into the wall particles,
+  written over the solver's after its extrapolation, so that what is left is the fluid
+  operator's own error next to a wall.
+
+A start-up channel flow mixes these errors over time; this separates them, in seconds
+(docs/viscosity.md, "The spin form's wall"; ``python benchmarks/wall_operator.py``).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+CONTINUATIONS = ("code", "exact")
+
+
+class _ExactSolids:
+    """The solver's kernels, with the solids' extrapolated velocities and spins replaced by the
+    analytic continuation after the solver's own extrapolation has run."""
+
+    def __init__(self, kernels, velocity, spin):
+        self._k = kernels
+        self._velocity = velocity
+        self._spin = spin
+
+    def __getattr__(self, name):
+        return getattr(self._k, name)
+
+    def extrapolate_solids(self, x, y, vx, vy, rho, p, kind, *rest):
+        self._k.extrapolate_solids(x, y, vx, vy, rho, p, kind, *rest)
+        vex, vey = rest[-2], rest[-1]
+        solid = kind != 0
+        vex[solid] = self._velocity(y[solid])
+        vey[solid] = 0.0
+
+    def extrapolate_spin(self, x, y, spin, kind, *rest):
+        self._k.extrapolate_spin(x, y, spin, kind, *rest)
+        out = rest[-1]
+        solid = kind != 0
+        out[solid] = self._spin(y[solid])
+
+
+def layer_accelerations(form: str, continuation: str = "code", n: int = 20, layers: int = 5,
+                        h_factor: float | None = None) -> np.ndarray:
+    """Mean viscous x-acceleration of the first ``layers`` fluid layers above the bottom wall,
+    in units of the body force (exact: -1 at every layer), for viscous form ``form``
+    (sph.viscosity) with ``n`` particles across the gap."""
+    from mpi4py import MPI
+
+    from hpc_sphdem.config import resolve_scene
+    from hpc_sphdem.particles import FLUID
+    from hpc_sphdem.simulation import Simulation
+
+    if continuation not in CONTINUATIONS:
+        raise ValueError(f"continuation must be one of {CONTINUATIONS}, not {continuation!r}")
+    sph = {"viscosity": form}
+    if h_factor is not None:
+        sph["h_factor"] = h_factor
+    cfg = resolve_scene({"scene": "poiseuille", "resolution": {"n": n}, "sph": sph,
+                         "backend": {"threads": 1}, "output": {"progress_every_s": 0}})
+    solver = Simulation(cfg, None, MPI.COMM_SELF).solver
+    a = solver.p.a
+    fluid = a["kind"] == FLUID
+    dp = solver.scene.dp
+    y0 = a["y"][fluid].min() - 0.5 * dp
+    gap = a["y"][fluid].max() + 0.5 * dp - y0
+    nu = solver.phys.nu
+    g = float(solver.phys.g[0])  # the body force along the channel
+
+    def velocity(y):
+        return g / (2.0 * nu) * (y - y0) * (gap - (y - y0))
+
+    def spin(y):
+        return -0.25 * g / nu * (gap - 2.0 * (y - y0))
+
+    a["vx"][:] = np.where(fluid, velocity(a["y"]), 0.0)
+    a["vy"][:] = 0.0
+    a["spin"][:] = np.where(fluid, spin(a["y"]), 0.0)
+    if continuation == "exact":
+        solver.k = _ExactSolids(solver.k, velocity, spin)
+    rates = solver.evaluate(0.0)
+    height = np.round((a["y"][fluid] - y0) / dp - 0.5).astype(int)
+    ax = rates.ax[fluid]
+    return np.array([ax[height == k].mean() / g for k in range(layers)])
