@@ -128,7 +128,10 @@ def test_sigkill_mid_run_then_resubmit_matches_uninterrupted(tmp_path, capsys):
 @pytest.mark.slurm
 def test_job_reaching_its_time_limit_resumes_exactly(tmp_path, capsys):
     ensure_slurm()
-    p = _one_job(tmp_path, "limit", Re_p=0.15, strain_end=4.0)     # ~80 s of work: past the 30 s warning
+    # ~100 s of work (3e5 particle-steps/s): past the 1-minute limit whenever the warning comes
+    # (Slurm sends --signal up to 60 s off its mark; at strain 4 a faster step once let the job
+    # finish before the signal came)
+    p = _one_job(tmp_path, "limit", Re_p=0.15, strain_end=8.0)
     ref = tmp_path / "ref"
     _submit_local(p, ref)
     root = tmp_path / "jobs"
