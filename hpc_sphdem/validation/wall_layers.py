@@ -15,11 +15,13 @@ Two continuations into the walls:
   operator's own error next to a wall.
 
 A start-up channel flow mixes these errors over time; this separates them, in seconds
-(docs/viscosity.md, "The spin form's wall"; ``python benchmarks/wall_operator.py``).
+(docs/viscosity.md, "The wall, one evaluation at a time"; ``python benchmarks/wall_operator.py``).
 """
 from __future__ import annotations
 
 import numpy as np
+
+from hpc_sphdem.particles import FLUID
 
 CONTINUATIONS = ("code", "exact")
 
@@ -39,14 +41,14 @@ class _ExactSolids:
     def extrapolate_solids(self, x, y, vx, vy, rho, p, kind, *rest):
         self._k.extrapolate_solids(x, y, vx, vy, rho, p, kind, *rest)
         vex, vey = rest[-2], rest[-1]
-        solid = kind != 0
+        solid = kind != FLUID
         vex[solid] = self._velocity(y[solid])
         vey[solid] = 0.0
 
     def extrapolate_spin(self, x, y, spin, kind, *rest):
         self._k.extrapolate_spin(x, y, spin, kind, *rest)
         out = rest[-1]
-        solid = kind != 0
+        solid = kind != FLUID
         out[solid] = self._spin(y[solid])
 
 
@@ -58,7 +60,6 @@ def layer_accelerations(form: str, continuation: str = "code", n: int = 20, laye
     from mpi4py import MPI
 
     from hpc_sphdem.config import resolve_scene
-    from hpc_sphdem.particles import FLUID
     from hpc_sphdem.simulation import Simulation
 
     if continuation not in CONTINUATIONS:
