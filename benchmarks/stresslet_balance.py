@@ -1,10 +1,12 @@
 """One free disk at mid-gap of a sheared cell: wall stress against 1 + stresslet (Eq. 20).
 
 No contacts, low Re_p: once steady the momentum balance makes mu_r from the walls equal
-1 + S_xz / (mu_f gamma_dot L H) exactly, with no analytic constant, so the gap is the error of the
-stresslet measure. Printed for the midpoint form (each fluid-grain pair force at the pair's
-midpoint, kernels.cpu.pair_moments; what couette_suspension uses) and for the particle-point
-form r_k (x) f_k (the earlier measure), over the last third of the run.
+sigma_f + S_xz / (mu_f gamma_dot L H), sigma_f the fluid's own share of the stress (its pair
+moments, diagnostics/rheology.py: stress_fluid), with no analytic constant; Eq. 20 takes
+sigma_f = 1, which the discrete fluid only approaches with resolution. Printed: the closed balance
+sigma_f + S (a conservation check), 1 + S for the midpoint form (each fluid-grain pair force at
+the pair's midpoint, kernels.cpu.pair_moments; what couette_suspension uses) and for the
+particle-point form r_k (x) f_k (the earlier measure), over the last third of the run.
 
     python benchmarks/stresslet_balance.py [--n 6 8 12] [--h-over-d 3] [--re 0.1] [--t-viscous 40]
 
@@ -21,7 +23,9 @@ import numpy as np
 
 
 def disk_balance(n, h_over_d=3.0, re_p=0.1, t_viscous=40.0, every=20, viscosity=None):
-    """(wall, midpoint, particle-point) mu_r means over the last third of a shear_disk run."""
+    """(wall, midpoint, particle-point, closed) mu_r means over the last third of a shear_disk
+    run: the wall stress, 1 + the stresslet (midpoint and particle-point forms), and the
+    measured fluid share + the midpoint stresslet."""
     from mpi4py import MPI
 
     from hpc_sphdem.config import resolve_scene
@@ -48,7 +52,9 @@ def disk_balance(n, h_over_d=3.0, re_p=0.1, t_viscous=40.0, every=20, viscosity=
             tau = 0.5 * (wf[0, 0] - wf[1, 0]) / info["L"]
             # one grain: the particle-point form is the stresslet without the midpoint moments
             old = g.s_hydro - s.pair_moment[s.p.a["kind"] == GRAIN].sum(0)[None, :]
-            rows.append((tau / scale, 1 + stresslet_xz(g.s_hydro) / vs, 1 + stresslet_xz(old) / vs))
+            fv = s.fluid_virial  # [xx, xy, yx, yy]: its symmetric shear part, as rheology's
+            rows.append((tau / scale, 1 + stresslet_xz(g.s_hydro) / vs, 1 + stresslet_xz(old) / vs,
+                         (0.5 * (fv[1] + fv[2]) + stresslet_xz(g.s_hydro)) / vs))
     return tuple(np.mean(rows[2 * len(rows) // 3:], axis=0))
 
 
@@ -61,8 +67,10 @@ def main():
     a = ap.parse_args()
     for n in a.n:
         t0 = time.time()
-        wall, mid, old = disk_balance(n, a.h_over_d, a.re, a.t_viscous)
-        print(f"D/{n}: wall {wall:.4f}  midpoint {mid:.4f} ({100 * (mid - wall) / (wall - 1):+.1f} % of "
+        wall, mid, old, closed = disk_balance(n, a.h_over_d, a.re, a.t_viscous)
+        print(f"D/{n}: wall {wall:.4f}  fluid share + stresslet {closed:.4f} "
+              f"({100 * (closed - wall) / (wall - 1):+.2f} % of mu_r - 1)  "
+              f"1 + midpoint {mid:.4f} ({100 * (mid - wall) / (wall - 1):+.1f} %)  "
               f"mu_r - 1)  particle point {old:.4f} ({100 * (old - wall) / (wall - 1):+.1f} %)  "
               f"{time.time() - t0:.0f} s, load {os.getloadavg()[0]:.1f}", flush=True)
 

@@ -1,14 +1,15 @@
 """The viscous operator at a no-slip wall: each fluid layer's viscous acceleration in the exact
 steady channel flow, one evaluation (hpc_sphdem/validation/wall_layers.py), in units of the body
-force (exact: -1 at every layer), for each viscous form, with the solver's continuation of the
-flow into the wall ("code") and with the exact one ("exact").
+force (exact: -1 at every layer), for each viscous form, with the solver's continuations of the
+flow into the wall (sph.wall_continuation: "pairwise", the default, and "mirror") and with the
+exact one ("exact").
 
     python benchmarks/wall_operator.py [--n 20] [--layers 5] [--h 1.5,1.7,2.0]
                                        [--forms spin,central,lo_shao]
 
 "exact" rows that depart from -1 are the fluid operator's error next to a wall; the difference
-between a "code" row and its "exact" row is the continuation's (Adami's mirror, and for the spin
-form the Shepard spins). Takes seconds per row after the first compile.
+between a "pairwise" or "mirror" row and its "exact" row is the continuation's (and for the spin
+form the Shepard spins'). Takes seconds per row after the first compile.
 """
 from __future__ import annotations
 

@@ -78,6 +78,7 @@ class DeviceSolver(Solver):
         self._dummy2 = self.xfer.up(np.zeros((1, 2)), "setup")
         self._no_rows = cuda.device_array(0, np.int8)
         self._grain_outline_d = None
+        self._surface_d = None  # the pairwise continuation's tables (Solver.surface), on the device
         if self.grains is not None:
             # rigid bodies, contacts and their history on the device from here on
             from hpc_sphdem.device_grains import DeviceGrainSet
@@ -395,6 +396,19 @@ class DeviceSolver(Solver):
             params = self._empty(npar + nt)
             kr.visc_factors_k[_blocks(max(nt, npar)), TPB](m4, float(ph.shear_moment0), npar,
                                                            self.d_params, params)
+        if ph.pairwise and nt:
+            # the solids' depths and surface normals after the params (Solver.surface_rows)
+            if self._surface_d is None:
+                self._surface_d = [self.xfer.up(np.ascontiguousarray(t), "setup")
+                                   for t in self.surface]
+            gang = (self._grain_state(self.grains, "angle")[0] if self.grains is not None
+                    else self._dummy)
+            npar = params.shape[0]
+            ext = self._empty(npar + 4 * nt)
+            kr.surface_rows_k[_blocks(max(nt, npar)), TPB](
+                kc.gather(self._combined1(halo, "gid"), perm), S["kind"], S["body"],
+                *self._surface_d, gang, npar, params, ext)
+            params = ext
         outs = [self._empty(nt) for _ in range(6)]  # ax, ay, drho, gcx, gcy, vsig
         spin_s = dspin = None
         spin_args = ()

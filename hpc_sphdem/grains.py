@@ -101,6 +101,7 @@ class GrainSet:
         has crossed the no-slip boundary. Not dp/2: the lattice staircase of a coarse grain's
         particles lets legitimate fluid particles sit a fraction of dp inside the true outline."""
         self.shape_centre = np.asarray(shape_centre, float).reshape(self.n, 2)
+        self.shapes = list(shapes)
         # the outline along rays from the shape's centre: the fluid backstop's depth (kernels/
         # rows.py: grain_backstop_row)
         self.outline_r = np.array([radial_outline(sh) for sh in shapes]).reshape(self.n, -1)
@@ -108,6 +109,24 @@ class GrainSet:
         for sh in shapes:
             f = 1.0 - dp / max(sh.inscribed_radius(), 2.0 * dp)
             self.inner_shapes.append(sh.scaled(max(f, 0.05)))
+
+    def surface_geometry(self, body, bx, by, dp):
+        """(depth, nx, ny, curvature) of grain particles (their grain ids and body-frame
+        offsets): how deep each lies under its grain's outline, the outline's outward normal
+        there in the body frame and its signed curvature (geometry/surface.py); constant over
+        the run."""
+        from hpc_sphdem.geometry.surface import shape_depth
+
+        depth = np.zeros(len(body))
+        nx = np.zeros(len(body))
+        ny = np.zeros(len(body))
+        curv = np.zeros(len(body))
+        for b in np.unique(body):
+            rows = np.flatnonzero(body == b)
+            q = np.stack([bx[rows], by[rows]], 1) - self.shape_centre[b]
+            depth[rows], nx[rows], ny[rows], curv[rows] = shape_depth(self.shapes[b], q,
+                                                                      dp / 8.0)
+        return depth, nx, ny, curv
 
     def count_inside(self, x, y):
         """Number of points (x, y) (fluid particles) inside a grain's inset outline."""

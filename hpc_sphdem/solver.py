@@ -57,6 +57,37 @@ def _bits(src, table):
     return f
 
 
+def surface_tables(scene, phys):
+    """The pairwise continuation's (depth, nx, ny, curvature) of every particle by global id: a
+    wall particle's depth under its plane and the plane's normal (lab frame; curvature 0), a
+    grain particle's under its outline with the outline's normal (body frame: the solver turns
+    it with the grain) and signed curvature at the nearest outline point; 0 on fluid rows, on free-slip walls and on the solids whose continuation is the
+    mirror (sph.wall_continuation, sph.grain_continuation)."""
+    from hpc_sphdem.geometry.surface import plane_depth
+
+    p = ParticleSet.concat(scene.particles)  # gid = row, as Simulation numbers them
+    kind, body = p.kind, p.body
+    depth = np.zeros(len(p))
+    nx = np.zeros(len(p))
+    ny = np.zeros(len(p))
+    curv = np.zeros(len(p))
+    for w, wall in enumerate(scene.walls):
+        if getattr(wall, "slip", False) or not phys.pairwise_walls:
+            continue
+        rows = np.flatnonzero((kind == WALL) & (body == w))
+        depth[rows] = plane_depth(p.x[rows], p.y[rows], wall.point, wall.normal)
+        nx[rows], ny[rows] = wall.normal
+    if phys.pairwise_grains:
+        rows = np.flatnonzero(kind == GRAIN)
+        depth[rows], nx[rows], ny[rows], curv[rows] = scene.grains.surface_geometry(
+            body[rows], p.bx[rows], p.by[rows], scene.dp)
+    # a grain particle on its outline continues the fluid's velocity to its own: no slip there
+    # too (depth 0 would hand it back to the mirror)
+    if phys.pairwise_grains:
+        depth[rows] = np.maximum(depth[rows], 1e-6 * scene.dp)
+    return depth, nx, ny, curv
+
+
 class Physics:
     """Everything the kernels need, derived once from the resolved config and the scene."""
 
@@ -113,6 +144,12 @@ class Physics:
         if self.viscosity == "mixed" and not self.grains:
             self.local_norm = False  # no pair takes the central form (see flags)
         self.shear_moment0 = 2.0 / self.visc_norm_c
+        # the pairwise continuation needs a surface: plane walls (free-slip ones keep their
+        # mirror) or grains
+        self.pairwise_walls = (sph["wall_continuation"] == "pairwise"
+                               and any(not getattr(w, "slip", False) for w in scene.walls))
+        self.pairwise_grains = sph["grain_continuation"] == "pairwise" and self.grains
+        self.pairwise = self.pairwise_walls or self.pairwise_grains
 
     def params(self, k):
         p = k.empty_params()
@@ -143,6 +180,7 @@ class Physics:
                  # from the variant without the per-pair grain test
                  (self.viscosity == "mixed", "MIXED_VISCOSITY" if self.grains else "LO_SHAO"),
                  (self.local_norm, "LOCAL_VISC_NORM"),
+                 (self.pairwise, "PAIRWISE_WALL"),
                  (self.free_surface, "FREE_SURFACE"))
         # solver-only bits (kernels.cpu.SOLVER_ONLY_BITS): the same on every backend
         solver_only = ((self.grains, "GRAINS"),
@@ -183,6 +221,8 @@ class Solver:
         self.wall_planes = np.array([[*w.point, *w.normal] for w in scene.walls],
                                     dtype=float).reshape(-1, 4)
         self.grains = scene.grains  # None for a pure-fluid scene: no grain code runs at all
+        # by global id (the pairwise continuation only): see surface_tables
+        self.surface = surface_tables(scene, self.phys) if self.phys.pairwise else None
         self.t = 0.0
         self.step = 0
         self.dt = 0.0
@@ -328,6 +368,9 @@ class Solver:
         if ph.local_norm:
             params = np.concatenate([self.params, self.local_viscosity_factors(
                 S, vol_s, start, ncx, ncy, perm, halo, reuse=half_step)])
+        if ph.pairwise:
+            params = np.concatenate([params, self.surface_rows(halo.combine(a["gid"])[perm],
+                                                               S["kind"], body[perm])])
         spin_args = (spin_s, dspin) if ph_spin else ()
         k.fluid_rates(S["x"], S["y"], S["vx"], S["vy"], vex, vey, S["rho"], pe, S["mass"], vol_s,
                       S["kind"], S["own"], S["cell"], start, ncx, ncy, params, self.flags, txx,
@@ -414,6 +457,20 @@ class Solver:
         for c in range(4):
             out[perm[owned_rows], c] = m[c][owned_rows]
         return out
+
+    def surface_rows(self, gid_s, kind_s, body_s):
+        """The pairwise continuation's block of params (kernels/rows.py: surface_geometry): the
+        depth, the lab-frame outward normal's x and y, and the surface's curvature, of every
+        sorted row."""
+        depth, nbx, nby, curv = (t[gid_s] for t in self.surface)
+        nx, ny = nbx.copy(), nby.copy()
+        if self.grains is not None:
+            g = kind_s == GRAIN
+            ang = self.grains.angle[body_s[g]]
+            c, s = np.cos(ang), np.sin(ang)
+            nx[g] = c * nbx[g] - s * nby[g]
+            ny[g] = s * nbx[g] + c * nby[g]
+        return np.concatenate([depth, nx, ny, curv])
 
     def _slip(self, S, body_s, vex, vey):
         """Free-slip walls: the viscous velocity of their particles keeps Adami's mirrored normal

@@ -6,11 +6,12 @@
 * a closed hydrostatic tank: the fluid stays at rest and the bottom wall carries its weight.
 
 Tolerances are the errors measured at n = 20 (h = 1.7 dp, each viscous form with the lattice
-normalisation) plus ~25 %, see the tables below; the run-to-run numbers are deterministic. The
-start-up flows are checked with the default (spin) form and with the central form: the spin
-form's wall is first order at this n (Adami's mirror, which its full relative velocity feels
-more than the central form's v_ij . x_ij: docs/viscosity.md), so its errors are 2-6x the
-central form's.
+normalisation, the default pairwise continuation into the walls) plus ~25 %, see the tables
+below; the run-to-run numbers are deterministic. The start-up flows are checked with the default
+(spin) form and with the central form. With Adami's mirror instead (sph.wall_continuation:
+mirror) the spin form's errors were 1.381 / 0.744 / 0.504 / 0.362 (Couette) and 0.383 / 0.513 /
+0.909 / 1.112 % (Poiseuille), the central form's 0.403 / 0.345 / 0.254 / 0.193 and 0.220 /
+0.152 / 0.079 / 0.193 % (docs/viscosity.md).
 """
 from __future__ import annotations
 
@@ -31,14 +32,14 @@ ENV = {"NUMBA_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE"}
 TIMES = (0.0225, 0.045, 0.1125, 0.225)
 # max |u - u_exact| / U_ref in %, measured at n = 20 (U_ref: the plate speed, the centre-line
 # speed), per viscous form
-MEASURED = {("couette", "central"): (0.403, 0.345, 0.254, 0.193),
-            ("poiseuille", "central"): (0.220, 0.152, 0.079, 0.193),
-            ("couette", "spin"): (1.381, 0.744, 0.504, 0.362),
-            ("poiseuille", "spin"): (0.383, 0.513, 0.909, 1.112)}
-TOL = {("couette", "central"): (0.50, 0.43, 0.32, 0.25),
-       ("poiseuille", "central"): (0.28, 0.20, 0.11, 0.25),
-       ("couette", "spin"): (1.73, 0.93, 0.63, 0.45),
-       ("poiseuille", "spin"): (0.48, 0.64, 1.14, 1.39)}
+MEASURED = {("couette", "central"): (0.548, 0.275, 0.114, 0.062),
+            ("poiseuille", "central"): (0.292, 0.304, 0.315, 0.341),
+            ("couette", "spin"): (1.175, 0.599, 0.160, 0.163),
+            ("poiseuille", "spin"): (0.292, 0.420, 0.577, 0.313)}
+TOL = {("couette", "central"): (0.69, 0.35, 0.15, 0.08),
+       ("poiseuille", "central"): (0.37, 0.38, 0.40, 0.43),
+       ("couette", "spin"): (1.47, 0.75, 0.20, 0.21),
+       ("poiseuille", "spin"): (0.37, 0.53, 0.73, 0.40)}
 
 
 def _run(tmp_path_factory, scene, sets):

@@ -160,14 +160,20 @@ def test_quarter_filled_cell_wall_and_bulk_agree(cli, tmp_path):
 @pytest.mark.parametrize("viscosity", ["central", "spin"])
 def test_single_free_disk_wall_stress_equals_one_plus_stresslet(viscosity):
     # One free disk at mid-gap of a 3D x 3D sheared cell, D/6, Re_p = 0.1, no contacts: once steady
-    # the momentum balance makes the wall stress 1 + the stresslet exactly (no analytic constant).
-    # benchmarks/stresslet_balance.py --n 6 --t-viscous 30 (this run): wall 1.2017, midpoint
-    # 1.2046 (+1.4 % of mu_r - 1), particle point 1.1584 (-21.5 %); the spin form: wall 1.2083,
-    # midpoint 1.2091 (+0.4 %)
-    # (40 R^2/nu: +1.9 % at D/6, +0.4 % at D/8, -0.3 % at D/12; the particle-point form -21/-17/-12 %)
+    # the momentum balance makes the wall stress the fluid's own share + the stresslet exactly (no
+    # analytic constant), and Eq. 20 takes the fluid's share to be 1.
+    # benchmarks/stresslet_balance.py --n 6 --t-viscous 30 (this run), walls continued pairwise
+    # (the default), 2026-12-21: spin form wall 1.1983, fluid share + stresslet 1.1982 (-0.05 % of
+    # mu_r - 1), 1 + midpoint 1.2073 (+4.6 %); central wall 1.1959, closed 1.1964 (+0.25 %),
+    # 1 + midpoint 1.2036 (+3.9 %), particle point 1.1584 (-21.5 %). With Adami's mirror at the
+    # walls (sph.wall_continuation: mirror) the balance closed to -7.2 % (spin) / -1.9 %
+    # (central), 1 + midpoint +0.4 % / +1.4 %: the mirror's wall stress and the fluid's share
+    # were each off by about the same.
     import stresslet_balance
 
-    wall, mid, old = stresslet_balance.disk_balance(6, t_viscous=30.0, viscosity=viscosity)
+    wall, mid, old, closed = stresslet_balance.disk_balance(6, t_viscous=30.0,
+                                                            viscosity=viscosity)
     assert wall > 1.15, wall
-    assert abs(mid - wall) < 0.03 * (wall - 1.0), (wall, mid)
+    assert abs(closed - wall) < 0.01 * (wall - 1.0), (wall, closed)  # momentum balance
+    assert abs(mid - wall) < 0.06 * (wall - 1.0), (wall, mid)  # the fluid's share is ~1
     assert old < wall - 0.15 * (wall - 1.0), (wall, old)  # the bias this test guards against

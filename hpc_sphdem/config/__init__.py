@@ -53,6 +53,19 @@ COMMON = {
                            "docs/viscosity.md), central (conserves angular momentum, "
                            "anisotropic on the lattice), Lo & Shao (isotropic, over-spins a free "
                            "grain), or mixed (Lo & Shao except at grains)"),
+        "wall_continuation": S("pairwise", ("pairwise", "mirror"),
+                               doc="the no-slip velocity of plane-wall particles in the viscous "
+                                   "term: mirror (Adami et al. 2012: 2 v_s minus the Shepard "
+                                   "mean of the fluid around the solid particle) or pairwise "
+                                   "(Morris et al. 1997: each fluid neighbour's velocity "
+                                   "relative to the wall continued linearly to the solid "
+                                   "particle's depth: exact for a linear profile; "
+                                   "docs/viscosity.md)"),
+        "grain_continuation": S("mirror", ("mirror", "pairwise"),
+                                doc="the same for grain particles (pairwise: from the depth "
+                                    "under the grain's outline, its normal and curvature "
+                                    "there; it gives the cylinder array 3.6 % less drag than "
+                                    "the mirror's +1.7 % at D/16: docs/viscosity.md)"),
         "viscosity_normalisation": B(True, doc="scale the laminar term to be exact on the lattice"),
         "local_viscosity_normalisation": B(True, doc="central form: per particle, from its current "
                                               "neighbours (exact as particle rows slide)"),

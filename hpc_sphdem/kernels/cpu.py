@@ -91,10 +91,11 @@ _rows = rows.build(njit(**_inline), no_slip_velocity=no_slip_velocity,
                    shear_moment_term=shear_moment_term, sps_stress=sps_stress, wendland_f=f_kernel,
                    wendland_f_q=wendland_f_q, wendland_w=w_kernel, pair_momentum=_pair_momentum,
                    pair_continuity=_pair_continuity)
-(_cell_of, _kernel_scalars, _cell_block, _separation, _extrapolate_solid_row,
+(_cell_of, _kernel_scalars, _cell_block, _separation, _surface_geometry, _extrapolate_solid_row,
  _extrapolate_spin_row, _sps_row, _surface_divergence_row, _shear_moment_row, _moment_row,
  _consts, _add_pair, _fold_sums, _store_rates, _halo_rates) = (_rows[k] for k in (
-    "cell_of", "kernel_scalars", "cell_block", "separation", "extrapolate_solid_row",
+    "cell_of", "kernel_scalars", "cell_block", "separation", "surface_geometry",
+    "extrapolate_solid_row",
     "extrapolate_spin_row", "sps_row", "surface_divergence_row", "shear_moment_row",
     "moment_row", "pair_consts", "add_pair", "fold_sums", "store_rates", "halo_rates"))
 _ZERO_SUMS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # (ax, ay, drho, gcx, gcy, vsig, spin rate)
@@ -122,6 +123,11 @@ LOCAL_VISC_NORM = 128
 # handed to the two spins (spin in, spin rate out): isotropic like Lo & Shao, symmetric stress
 # and exact angular momentum like the central form, for fluid, walls and grains alike
 SPIN_VISCOSITY = 256
+# the no-slip continuation pairwise (sph.wall_continuation: pairwise; Morris et al. 1997): a
+# solid's viscous velocity continues each fluid neighbour's relative velocity linearly through
+# the surface, from the two depths (params carries each row's depth and surface normal,
+# kernels/rows.py: surface_geometry), instead of Adami's one mirror of the Shepard mean
+PAIRWISE_WALL = 512
 
 
 @njit(cache=True)
@@ -240,7 +246,8 @@ def _terms(flags, params):
     local = (flags & LOCAL_VISC_NORM) != 0 and params.shape[0] > N_PARAMS
     return ((flags & DENSITY_DIFFUSION) != 0, (flags & HYDROSTATIC_DIFFUSION) != 0,
             (flags & SPS) != 0, (flags & SHIFTING) != 0, (flags & LO_SHAO) != 0,
-            (flags & MIXED_VISCOSITY) != 0, local, (flags & SPIN_VISCOSITY) != 0)
+            (flags & MIXED_VISCOSITY) != 0, local, (flags & SPIN_VISCOSITY) != 0,
+            (flags & PAIRWISE_WALL) != 0)
 
 
 @njit(cache=True, inline="always")
@@ -260,8 +267,14 @@ def _row(k, mass, vol, rho, inv_rho_k, p, vvx, vvy, vx, vy, fl, kind, params, sp
         t0 = txx[k]
         t1 = txy[k]
         t2 = tyy[k]
+    wd = 0.0
+    wnx = 0.0
+    wny = 0.0
+    wk = 0.0
+    if terms[8] and kind[k] != FLUID:
+        wd, wnx, wny, wk = _surface_geometry(params, k, local)
     return (mass[k], vol[k], rho[k], inv_rho_k, rho[k], p[k], vvx[k], vvy[k], vx[k], vy[k], fl[k],
-            1.0 if kind[k] == GRAIN else 0.0, c, sp, t0, t1, t2)
+            1.0 if kind[k] == GRAIN else 0.0, c, sp, t0, t1, t2, wd, wnx, wny, wk)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -622,9 +635,11 @@ def pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cel
     mixed = (flags & MIXED_VISCOSITY) != 0
     local = (flags & LOCAL_VISC_NORM) != 0 and params.shape[0] > N_PARAMS
     use_spin = (flags & SPIN_VISCOSITY) != 0
+    pairwise = (flags & PAIRWISE_WALL) != 0
     for i in prange(x.shape[0]):
         _moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
-                    ncx, ncy, params, lo_shao, mixed, local, use_spin, mxx, mxy, myx, myy)
+                    ncx, ncy, params, lo_shao, mixed, local, use_spin, pairwise, mxx, mxy, myx,
+                    myy)
 
 
 def empty_params():

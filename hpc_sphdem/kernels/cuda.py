@@ -70,6 +70,8 @@ P_NU_C = getattr(_cpu, "P_NU_C", P_NU)
 LOCAL_VISC_NORM = getattr(_cpu, "LOCAL_VISC_NORM", 0)
 # the spin form (particle spins: kernels.cpu.SPIN_VISCOSITY)
 SPIN_VISCOSITY = getattr(_cpu, "SPIN_VISCOSITY", 0)
+# the pairwise no-slip continuation (kernels.cpu.PAIRWISE_WALL; params carries depths, normals)
+PAIRWISE_WALL = getattr(_cpu, "PAIRWISE_WALL", 0)
 from hpc_sphdem.kernels import rows as _rows_src
 from hpc_sphdem.sph import formulas as fm
 from hpc_sphdem.sph import pair_body as _pb
@@ -128,10 +130,10 @@ _rows = _rows_src.build(_device, no_slip_velocity=no_slip_velocity,
                         shear_moment_term=shear_moment_term, sps_stress=sps_stress,
                         wendland_f=f_kernel, wendland_f_q=wendland_f_q, wendland_w=w_kernel,
                         pair_momentum=_pair_momentum, pair_continuity=_pair_continuity)
-(_cell_of, _kernel_scalars, _cell_block, _separation, _extrapolate_solid_row,
+(_cell_of, _kernel_scalars, _cell_block, _separation, _surface_geometry, _extrapolate_solid_row,
  _extrapolate_spin_row, _sps_row, _shear_moment_row, _moment_row, _pair_consts, _add_pair,
  _fold_sums, _store_rates, _halo_rates) = (
-    _rows[k] for k in ("cell_of", "kernel_scalars", "cell_block", "separation",
+    _rows[k] for k in ("cell_of", "kernel_scalars", "cell_block", "separation", "surface_geometry",
                        "extrapolate_solid_row", "extrapolate_spin_row", "sps_row",
                        "shear_moment_row", "moment_row", "pair_consts", "add_pair",
                        "fold_sums", "store_rates", "halo_rates"))
@@ -454,11 +456,12 @@ def extrapolate_spin(x, y, spin, kind, own, cell, start, ncx, ncy, params, slip,
 
 @cuda.jit(**_ker_opts)
 def _pair_moments_k(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start, ncx,
-                    ncy, params, lo_shao, mixed, local, use_spin, mxx, mxy, myx, myy):
+                    ncy, params, lo_shao, mixed, local, use_spin, pairwise, mxx, mxy, myx, myy):
     i = cuda.grid(1)
     if i < x.shape[0]:
         _moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start,
-                    ncx, ncy, params, lo_shao, mixed, local, use_spin, mxx, mxy, myx, myy)
+                    ncx, ncy, params, lo_shao, mixed, local, use_spin, pairwise, mxx, mxy, myx,
+                    myy)
 
 
 def pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start, ncx, ncy,
@@ -476,7 +479,8 @@ def pair_moments(x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cel
     local = (fl & LOCAL_VISC_NORM) != 0 and prm.shape[0] > N_PARAMS
     _pair_moments_k[_blocks(n), TPB](*ins, int(ncx), int(ncy), prm, (fl & LO_SHAO) != 0,
                                      (fl & MIXED_VISCOSITY) != 0, local,
-                                     (fl & SPIN_VISCOSITY) != 0, *outs)
+                                     (fl & SPIN_VISCOSITY) != 0, (fl & PAIRWISE_WALL) != 0,
+                                     *outs)
     call.done()
 
 
@@ -486,7 +490,7 @@ def _terms(flags):
     return ((flags & DENSITY_DIFFUSION) != 0, (flags & HYDROSTATIC_DIFFUSION) != 0,
             (flags & SPS) != 0, (flags & SHIFTING) != 0, (flags & LO_SHAO) != 0,
             (flags & MIXED_VISCOSITY) != 0, (flags & LOCAL_VISC_NORM) != 0,
-            (flags & SPIN_VISCOSITY) != 0)
+            (flags & SPIN_VISCOSITY) != 0, (flags & PAIRWISE_WALL) != 0)
 
 
 @functools.lru_cache(maxsize=None)
@@ -494,7 +498,7 @@ def _fluid_rates_kernel(flags):
     """_fluid_rates_k with the active terms as compile-time constants (DESIGN.md: specialise
     what a scene uses; fewer registers a thread). One compilation per flags value."""
     terms = _terms(flags)
-    use_sps, local, use_spin = terms[2], terms[6], terms[7]
+    use_sps, local, use_spin, pairwise = terms[2], terms[6], terms[7], terms[8]
 
     @cuda.jit(**_spec_opts)
     def _fluid_rates_k(x, y, vx, vy, vex, vey, rho, p, mass, vol, kind, own, cell, start, ncx, ncy,
@@ -513,7 +517,7 @@ def _fluid_rates_kernel(flags):
         consts = _pair_consts(params)
         fluid_i = kind[i] == FLUID
         me = _row(i, mass, vol, rho[i], 1.0 / rho[i], rho[i], p, vx, vy, vex, vey, kind, params,
-                  spin, txx, txy, tyy, use_sps, local, use_spin)
+                  spin, txx, txy, tyy, use_sps, local, use_spin, pairwise)
         total = _ZERO_SUMS
         sums = _ZERO_SUMS
         m = 0
@@ -527,7 +531,7 @@ def _fluid_rates_kernel(flags):
                     continue
                 geom = (dx, dy, r2, wendland_f_q(math.sqrt(r2) * inv_h, fk), 1.0 / (r2 + eta2))
                 other = _row(j, mass, vol, rho[j], 1.0 / rho[j], rho[j], p, vx, vy, vex, vey, kind,
-                             params, spin, txx, txy, tyy, use_sps, local, use_spin)
+                             params, spin, txx, txy, tyy, use_sps, local, use_spin, pairwise)
                 sums = _add_pair(terms, consts, geom, me, other, sums)
                 m += 1
                 if m == NB_CAP:
@@ -541,7 +545,7 @@ def _fluid_rates_kernel(flags):
 
 @cuda.jit(**_dev_opts)
 def _row(k, mass, vol, rho_k, inv_rho_k, rhod_k, p, vx, vy, vex, vey, kind, params, spin, txx,
-         txy, tyy, use_sps, local, use_spin):
+         txy, tyy, use_sps, local, use_spin, pairwise):
     """Row k as pair_body's particle tuple (kernels.cpu._row): a solid's viscous velocity is its
     extrapolated one; fields of terms that are off are not read (placeholder arrays)."""
     fluid = kind[k] == FLUID
@@ -554,10 +558,16 @@ def _row(k, mass, vol, rho_k, inv_rho_k, rhod_k, p, vx, vy, vex, vey, kind, para
         t0 = txx[k]
         t1 = txy[k]
         t2 = tyy[k]
+    wd = 0.0
+    wnx = 0.0
+    wny = 0.0
+    wk = 0.0
+    if pairwise and not fluid:
+        wd, wnx, wny, wk = _surface_geometry(params, k, local)
     return (_wide(mass[k]), _wide(vol[k]), rho_k, inv_rho_k, rhod_k, _wide(p[k]),
             _wide(vx[k]) if fluid else _wide(vex[k]), _wide(vy[k]) if fluid else _wide(vey[k]),
             _wide(vx[k]), _wide(vy[k]), 1.0 if fluid else 0.0, 1.0 if kind[k] == GRAIN else 0.0,
-            c, sp, t0, t1, t2)
+            c, sp, t0, t1, t2, wd, wnx, wny, wk)
 
 
 def _spin_args(call, spin, dspin, like):
@@ -630,7 +640,7 @@ def _to_f32_k(src, dst):
 def _fluid_rates_f32_kernel(flags):
     """_fluid_rates_f32_k, specialised on flags as _fluid_rates_kernel is."""
     terms = _terms(flags)
-    use_sps, local, use_spin = terms[2], terms[6], terms[7]
+    use_sps, local, use_spin, pairwise = terms[2], terms[6], terms[7], terms[8]
 
     @cuda.jit(**_spec_opts)
     def _fluid_rates_f32_k(xr, yr, refx, refy, vx, vy, vex, vey, rhor, p, mass, vol, kind, own,
@@ -658,7 +668,7 @@ def _fluid_rates_f32_kernel(flags):
         yi = _wide(yr[i])
         rri = _wide(rhor[i])
         me = _row(i, mass, vol, rho0 + rri, 1.0 / (rho0 + rri), rri, p, vx, vy, vex, vey, kind,
-                  params, spin, txx, txy, tyy, use_sps, local, use_spin)
+                  params, spin, txx, txy, tyy, use_sps, local, use_spin, pairwise)
         sums = _ZERO_SUMS
         cx = c % ncx
         cy = c // ncx
@@ -683,7 +693,7 @@ def _fluid_rates_f32_kernel(flags):
                             1.0 / (r2 + eta2))
                     rrj = _wide(rhor[j])
                     other = _row(j, mass, vol, rho0 + rrj, 1.0 / (rho0 + rrj), rrj, p, vx, vy, vex,
-                                 vey, kind, params, spin, txx, txy, tyy, use_sps, local, use_spin)
+                                 vey, kind, params, spin, txx, txy, tyy, use_sps, local, use_spin, pairwise)
                     sums = _add_pair(terms, consts, geom, me, other, sums)
         _store_rates(i, sums, ax, ay, drho, gcx, gcy, vsig, dspin, use_spin)
 

@@ -606,6 +606,30 @@ def visc_factors_k(m4, s0, n_params, params, ext):
         ext[n_params + i] = c
 
 
+@cuda.jit(**_ker_opts)
+def surface_rows_k(gid, kind, body, depth, nbx, nby, curv, angle, n_params, params, ext):
+    """ext = [params, depth, nx, ny, curvature (nt each)] of the sorted rows for the pairwise
+    continuation (Solver.surface_rows): the tables by global id, a grain row's normal turned
+    from its body frame by the grain's angle."""
+    i = cuda.grid(1)
+    nt = gid.shape[0]
+    if i < n_params:
+        ext[i] = params[i]
+    if i < nt:
+        g = gid[i]
+        nx = nbx[g]
+        ny = nby[g]
+        if kind[i] == GRAIN:
+            a = angle[body[i]]
+            c = math.cos(a)
+            s = math.sin(a)
+            nx, ny = c * nx - s * ny, s * nx + c * ny
+        ext[n_params + i] = depth[g]
+        ext[n_params + nt + i] = nx
+        ext[n_params + 2 * nt + i] = ny
+        ext[n_params + 3 * nt + i] = curv[g]
+
+
 # -- the spin form's particle spins -------------------------------------------------------------
 @cuda.jit(**_ker_opts)
 def combine1_k(n, local, ia, ib, a, ca):

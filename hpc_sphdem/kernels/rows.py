@@ -245,6 +245,17 @@ def shear_moment_row(i, x, y, vol, own, cell, start, ncx, ncy, params, out):
     out[i] = s
 
 
+def surface_geometry(params, k, local):
+    """Row k's (depth under its surface, outward normal x, y, signed curvature there) for the
+    pairwise continuation: params carries them as four blocks of one value per (sorted) row
+    after its N_PARAMS scalars and, with the central form's local normalisation, after its
+    block of factors."""
+    nt = (params.shape[0] - N_PARAMS) // (5 if local else 4)
+    base = N_PARAMS + nt if local else N_PARAMS
+    return (params[base + k], params[base + nt + k], params[base + 2 * nt + k],
+            params[base + 3 * nt + k])
+
+
 def pair_consts(params):
     """pair_body's run constants: (nu, nu_c, h, delta h c0, gx, gy, 1/c0^2)."""
     h = params[P_H]
@@ -296,7 +307,7 @@ def store_rates(i, sums, ax, ay, drho, gcx, gcy, vsig, dspin, use_spin):
 
 
 def moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, cell, start, ncx,
-               ncy, params, lo_shao, mixed, local, use_spin, mxx, mxy, myx, myy):
+               ncy, params, lo_shao, mixed, local, use_spin, pairwise, mxx, mxy, myx, myy):
     """An owned row's share of its pair forces' moments, [xx, xy, yx, yy] like the stresslet's
     r_a f_b: -1/2 sum_j x_ij (x) m_i a_ij, with a_ij fluid_rates' pair acceleration of row i
     (sph/pair_body.py: the pressure and viscous terms; SPS and diffusion are left out: no
@@ -325,16 +336,19 @@ def moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, ce
         h, inv_h, fk, eta2, support2 = kernel_scalars(params)
         c0 = params[P_C0]
         # no diffusion, SPS or shifting; mixed is the central form at a grain
-        terms = (False, False, False, False, lo_shao, mixed, local, use_spin)
+        terms = (False, False, False, False, lo_shao, mixed, local, use_spin, pairwise)
         consts = (params[P_NU], params[P_NU_C], h, 0.0, 0.0, 0.0, 1.0 / (c0 * c0))
         c_i = params[N_PARAMS + i] if local else 1.0
         sp_i = spin[i] if use_spin else 0.0
         if grain_i:
+            wd_i, wnx_i, wny_i, wk_i = 0.0, 0.0, 0.0, 0.0
+            if pairwise:
+                wd_i, wnx_i, wny_i, wk_i = surface_geometry(params, i, local)
             me = (mass[i], vol[i], rho[i], 1.0 / rho[i], rho[i], p[i], vex[i], vey[i], vx[i],
-                  vy[i], 0.0, 1.0, c_i, sp_i, 0.0, 0.0, 0.0)
+                  vy[i], 0.0, 1.0, c_i, sp_i, 0.0, 0.0, 0.0, wd_i, wnx_i, wny_i, wk_i)
         else:
             me = (mass[i], vol[i], rho[i], 1.0 / rho[i], rho[i], p[i], vx[i], vy[i], vx[i],
-                  vy[i], 1.0, 0.0, c_i, sp_i, 0.0, 0.0, 0.0)
+                  vy[i], 1.0, 0.0, c_i, sp_i, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         hm = -0.5 * mass[i]
         row0, row1, width = cell_block(cell[i], ncx, ncy)
         for row in range(row0, row1, ncx):
@@ -350,11 +364,14 @@ def moment_row(i, x, y, vx, vy, vex, vey, spin, rho, p, mass, vol, kind, own, ce
                 sp_j = spin[j] if use_spin else 0.0
                 if fluid_j:
                     other = (mass[j], vol[j], rho[j], 1.0 / rho[j], rho[j], p[j], vx[j], vy[j],
-                             vx[j], vy[j], 1.0, 0.0, c_j, sp_j, 0.0, 0.0, 0.0)
+                             vx[j], vy[j], 1.0, 0.0, c_j, sp_j, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                 else:  # a solid: its no-slip (mirrored) velocity, as in fluid_rates
+                    wd_j, wnx_j, wny_j, wk_j = 0.0, 0.0, 0.0, 0.0
+                    if pairwise:
+                        wd_j, wnx_j, wny_j, wk_j = surface_geometry(params, j, local)
                     other = (mass[j], vol[j], rho[j], 1.0 / rho[j], rho[j], p[j], vex[j], vey[j],
                              vx[j], vy[j], 0.0, 1.0 if kind[j] == GRAIN else 0.0, c_j, sp_j,
-                             0.0, 0.0, 0.0)
+                             0.0, 0.0, 0.0, wd_j, wnx_j, wny_j, wk_j)
                 ax, ay, _, _ = pair_momentum(terms, consts, (dx, dy, r2, f, 1.0 / (r2 + eta2)), me,
                                              other)
                 sxx += hm * dx * ax
@@ -468,7 +485,8 @@ def grain_backstop_row(px, py, b, gpos, gangle, gcentre, bound_r, outline_r, per
 
 
 # callees first: each is compiled against the builds of those before it
-ORDER = ("cell_of", "kernel_scalars", "cell_block", "separation", "extrapolate_solid_row",
+ORDER = ("cell_of", "kernel_scalars", "cell_block", "separation", "surface_geometry",
+         "extrapolate_solid_row",
          "extrapolate_spin_row", "sps_row", "surface_divergence_row", "shear_moment_row",
          "pair_consts", "add_pair", "fold_sums", "store_rates", "halo_rates", "moment_row",
          "half_step_row", "full_step_row")

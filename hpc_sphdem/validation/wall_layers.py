@@ -5,13 +5,14 @@ profile u = g y (L - y) / (2 nu), v = 0, and for the spin form the fluid spins t
 vorticity, -u'(y)/2. One evaluation of the rates then gives each fluid layer's viscous
 acceleration, which must be nu u'' = -g at every layer (the rates leave gravity out).
 
-Two continuations into the walls:
+Three continuations into the walls:
 
-* ``"code"``: the solver's own (Adami's mirror for the velocities, for the spin form the
-  Shepard mean of the fluid spins; kernels/rows.py), so a layer's departure from -g is the
-  wall's error as the runs see it;
+* ``"pairwise"`` and ``"mirror"``: the solver's own, sph.wall_continuation (Morris's linear
+  continuation from the two depths, the default; or Adami's mirror of the Shepard mean), with
+  the spin form's solid spins the Shepard mean of the fluid spins (kernels/rows.py), so a
+  layer's departure from -g is the wall's error as the runs see it;
 * ``"exact"``: the same profile and spins continued analytically into the wall particles,
-  written over the solver's after its extrapolation, so that what is left is the fluid
+  written over the mirror's after its extrapolation, so that what is left is the fluid
   operator's own error next to a wall.
 
 A start-up channel flow mixes these errors over time; this separates them, in seconds
@@ -23,7 +24,7 @@ import numpy as np
 
 from hpc_sphdem.particles import FLUID
 
-CONTINUATIONS = ("code", "exact")
+CONTINUATIONS = ("pairwise", "mirror", "exact")
 
 
 class _ExactSolids:
@@ -52,7 +53,7 @@ class _ExactSolids:
         out[solid] = self._spin(y[solid])
 
 
-def layer_accelerations(form: str, continuation: str = "code", n: int = 20, layers: int = 5,
+def layer_accelerations(form: str, continuation: str = "pairwise", n: int = 20, layers: int = 5,
                         h_factor: float | None = None) -> np.ndarray:
     """Mean viscous x-acceleration of the first ``layers`` fluid layers above the bottom wall,
     in units of the body force (exact: -1 at every layer), for viscous form ``form``
@@ -64,7 +65,9 @@ def layer_accelerations(form: str, continuation: str = "code", n: int = 20, laye
 
     if continuation not in CONTINUATIONS:
         raise ValueError(f"continuation must be one of {CONTINUATIONS}, not {continuation!r}")
-    sph = {"viscosity": form}
+    # the exact values go into the mirror's slots (the solids' viscous velocity and spin)
+    sph = {"viscosity": form, "wall_continuation": "mirror" if continuation == "exact"
+           else continuation}
     if h_factor is not None:
         sph["h_factor"] = h_factor
     cfg = resolve_scene({"scene": "poiseuille", "resolution": {"n": n}, "sph": sph,
