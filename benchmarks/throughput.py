@@ -3,6 +3,7 @@
 
     python benchmarks/throughput.py [--n 312] [--steps 20] [--warmup 3] [--threads 1,2]
                                     [--viscosity spin|central|lo_shao|mixed] [--memory-sizes 156,312]
+                                    [--wall-continuation pairwise|mirror]
 
 n = 312 particles across the gap gives 97 344 fluid + 2 496 wall particles. A particle-step is one
 particle advanced by one full symplectic step (two rate evaluations). Memory: the peak of the
@@ -39,7 +40,9 @@ def scene_doc(args, threads):
     doc = {"scene": "poiseuille", "resolution": {"n": args.n}, "output": {"progress_every_s": 0},
            "backend": {"threads": threads}}
     if args.viscosity:
-        doc["sph"] = {"viscosity": args.viscosity}
+        doc.setdefault("sph", {})["viscosity"] = args.viscosity
+    if args.wall_continuation:
+        doc.setdefault("sph", {})["wall_continuation"] = args.wall_continuation
     return doc
 
 
@@ -53,7 +56,8 @@ def memory_fit(sizes, args) -> int:
     for n in sizes:
         cmd = [sys.executable, __file__, "--n", str(n), "--warmup", str(max(args.warmup, 2)),
                "--threads", "1", "--_rss-probe"] + (["--viscosity", args.viscosity]
-                                                    if args.viscosity else [])
+                                                    if args.viscosity else []) + (
+            ["--wall-continuation", args.wall_continuation] if args.wall_continuation else [])
         out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
         line = [ln for ln in out.splitlines() if ln.startswith("RSS_PROBE")][-1].split()
         pts.append((int(line[1]), float(line[2])))
@@ -73,6 +77,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--wall-continuation", default=None, choices=("pairwise", "mirror"),
+                    help="sph.wall_continuation (default: the scene's, pairwise)")
     ap.add_argument("--viscosity", default=None, choices=("spin", "central", "lo_shao", "mixed"),
                     help="laminar term (default: the scene's)")
     ap.add_argument("--memory-sizes", default=None,

@@ -61,8 +61,10 @@ def surface_tables(scene, phys):
     """The pairwise continuation's (depth, nx, ny, curvature) of every particle by global id: a
     wall particle's depth under its plane and the plane's normal (lab frame; curvature 0), a
     grain particle's under its outline with the outline's normal (body frame: the solver turns
-    it with the grain) and signed curvature at the nearest outline point; 0 on fluid rows, on free-slip walls and on the solids whose continuation is the
-    mirror (sph.wall_continuation, sph.grain_continuation)."""
+    it with the grain) and signed curvature at the nearest outline point; 0 on fluid rows, on
+    free-slip walls and on the solids whose continuation is the mirror (sph.wall_continuation,
+    sph.grain_continuation). Dense by global id, on every rank (32 B a particle): particles
+    migrate, their ids stay."""
     from hpc_sphdem.geometry.surface import plane_depth
 
     p = ParticleSet.concat(scene.particles)  # gid = row, as Simulation numbers them
@@ -81,9 +83,8 @@ def surface_tables(scene, phys):
         rows = np.flatnonzero(kind == GRAIN)
         depth[rows], nx[rows], ny[rows], curv[rows] = scene.grains.surface_geometry(
             body[rows], p.bx[rows], p.by[rows], scene.dp)
-    # a grain particle on its outline continues the fluid's velocity to its own: no slip there
-    # too (depth 0 would hand it back to the mirror)
-    if phys.pairwise_grains:
+        # a grain particle on its outline continues the fluid's velocity to its own (depth 0
+        # would hand it back to the mirror)
         depth[rows] = np.maximum(depth[rows], 1e-6 * scene.dp)
     return depth, nx, ny, curv
 

@@ -10,8 +10,8 @@ v_s). Checked here against what it must do exactly:
   gives zero viscous force in every fluid layer (Adami's mirror does not: it reflects through
   the Shepard mean place, not the wall);
 * the body-force channel in its exact steady state: the first fluid layer's viscous force is
-  within 10 % of the body force (the mirror's: 83 % short), the second and third within 2 % and
-  0.1 %;
+  within 10 % of the body force (7.3 %; the mirror's: 83 % short), the second and third within
+  2 % and 0.1 %;
 * the pair forces between fluid and solid stay equal and opposite: a sheared cell with random
   velocities keeps its total momentum in one evaluation to round-off;
 * the start-up channels through the real CLI: the mirror's errors, over twice the pairwise
@@ -137,7 +137,7 @@ def test_body_force_channel_layers():
     a["vy"][:] = 0.0
     a["spin"][:] = np.where(fluid, -0.25 * g / nu * (gap - 2.0 * (a["y"] - y0)), 0.0)
     layer = _layers(s, y0, s.evaluate(0.0), 5) / g
-    # measured (2026-12-21): -0.912, -1.013, -1.0003, -1.0000, -1.0000
+    # measured (2026-12-21): -0.927, -1.013, -1.0003, -1.0000, -1.0000
     assert abs(layer[0] + 1.0) < 0.10
     assert abs(layer[1] + 1.0) < 0.02
     assert np.abs(layer[2:] + 1.0).max() < 1e-3

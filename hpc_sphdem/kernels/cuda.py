@@ -693,7 +693,8 @@ def _fluid_rates_f32_kernel(flags):
                             1.0 / (r2 + eta2))
                     rrj = _wide(rhor[j])
                     other = _row(j, mass, vol, rho0 + rrj, 1.0 / (rho0 + rrj), rrj, p, vx, vy, vex,
-                                 vey, kind, params, spin, txx, txy, tyy, use_sps, local, use_spin, pairwise)
+                                 vey, kind, params, spin, txx, txy, tyy, use_sps, local, use_spin,
+                                 pairwise)
                     sums = _add_pair(terms, consts, geom, me, other, sums)
         _store_rates(i, sums, ax, ay, drho, gcx, gcy, vsig, dspin, use_spin)
 
