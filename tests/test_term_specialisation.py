@@ -102,7 +102,8 @@ def test_pure_fluid_scene_runs_no_grain_dem_sps_or_surface_pass(monkeypatch):
     assert s.flags & (cpu.GRAINS | cpu.DEM | cpu.SPS | cpu.FREE_SURFACE) == 0
     assert s.flags & cpu.GRAVITY  # the driving acceleration
     # mixed viscosity without grains is Lo & Shao everywhere: the variant without the grain test
-    assert set(bits_used) == {cpu.DENSITY_DIFFUSION | cpu.LO_SHAO}
+    # (with the walls' pairwise no-slip continuation, sph.wall_continuation's default)
+    assert set(bits_used) == {cpu.DENSITY_DIFFUSION | cpu.LO_SHAO | cpu.PAIRWISE_WALL}
 
 
 def test_pure_fluid_mixed_viscosity_is_the_lo_shao_run():
